@@ -19,7 +19,9 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as train.run does (see th
 
 import argparse  # noqa: E402
 import logging  # noqa: E402
+import tempfile  # noqa: E402
 import time  # noqa: E402
+from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import torch  # noqa: E402
@@ -94,6 +96,39 @@ def model_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
     elapsed = time.perf_counter() - start
     return {"model_windows_per_s": steps * b / elapsed, "steps": steps, "threads": threads, "frames": spec.frames,
             "input_hw": run.input_hw, "depth_head": spec.depth_head, "batch_size": b}
+
+
+def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:
+    """``python -m bench.run`` rows (bench/pending.py): loader windows/s and training samples/s.
+
+    Renders its own dataset first (a Hotel slice through the real factory, into a temporary dir):
+    64 pedestrians at 320x240 read at preset=cpu's 80x60 (``quick``: 6 pedestrians at 64x48, native).
+    """
+    from factory.config import register_configs as register_factory_configs
+    from factory.pipeline import run_factory
+
+    peds, seconds = (6, 2.0) if quick else (64, 20.0)
+    camera = ["camera.width_px=64", "camera.height_px=48"] if quick else []
+    register_factory_configs()
+    with tempfile.TemporaryDirectory(prefix="bench-train-") as tmp:
+        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+            factory_cfg = compose("factory", overrides=["+scene=hotel", f"select.max_pedestrians={peds}", *camera,
+                                                         f"out_dir={Path(tmp) / 'hotel-real'}", "progress=false"])
+        report = run_factory(factory_cfg)
+        size = ["data.input_width_px=null", "data.input_height_px=null"] if quick else []
+        cfg = compose_train([f"data.root={tmp}", "stages.finetune.datasets=[hotel-real]", "stages.pretrain.enabled=false",
+                             "data.workers=1", "progress=false", *size])
+        validate_train_config(cfg)
+        loader = loader_rate(cfg, seconds)
+        model = model_rate(cfg, seconds)
+    h, w = model["input_hw"]
+    where = f"Hotel slice, {report.pedestrians} pedestrians, {report.frames} frames, input {w}x{h}, T={model['frames']}"
+    return [
+        ("loader windows/s", loader["loader_windows_per_s"], f"{where}, 1 loader worker"),
+        ("loader / model", loader["loader_windows_per_s"] / model["model_windows_per_s"], "target >= 2 (never input-bound)"),
+        ("training samples/s", model["model_windows_per_s"],
+         f"{where}, batch {model['batch_size']}, {model['threads']} torch threads, forward + backward + Adam"),
+    ]
 
 
 def main() -> None:

@@ -79,6 +79,7 @@ class StageConfig:
     source: Optional[str] = None  # manifest filter: real | synthetic | None (any)
     scenes: Optional[list[str]] = None  # manifest filter; None = every scene
     fraction: float = 1.0  # share of the (non-validation) trajectories used, chosen by key hash
+    max_trajectories: Optional[int] = None  # budget: a fixed key-hash subset of the train split (None = all)
     epochs: int = 1
     lr: float = 1e-3
 
@@ -166,6 +167,8 @@ def validate_train_config(cfg: Any) -> None:
     for name in ("pretrain", "finetune"):
         stage = cfg.stages[name]
         _check(0 < stage.fraction <= 1, f"stages.{name}.fraction", f"must be in (0, 1], got {stage.fraction}")
+        _check(stage.max_trajectories is None or stage.max_trajectories >= 1, f"stages.{name}.max_trajectories",
+               f"must be >= 1 or null, got {stage.max_trajectories}")
         _check(stage.epochs >= 0, f"stages.{name}.epochs", f"must be >= 0, got {stage.epochs}")
         _check(stage.lr > 0, f"stages.{name}.lr", f"must be > 0, got {stage.lr}")
         _check(stage.source in (None, "real", "synthetic"), f"stages.{name}.source", "must be real|synthetic|null")

@@ -56,9 +56,10 @@ class StageData:
     """The trajectories of one stage.
 
     Attributes:
-        train: trajectories trained on (after the validation hold-out and ``fraction``).
-        val: held-out trajectories.
-        everything: every matching train-split trajectory (before hold-out and ``fraction``).
+        train: trajectories trained on (within ``max_trajectories``, after the validation hold-out and
+            ``fraction``).
+        val: held-out trajectories (within ``max_trajectories``).
+        everything: every matching train-split trajectory (before budget, hold-out and ``fraction``).
         manifests: {dataset dir: sha256 of its manifest.json}.
         missing: configured dataset dirs that do not exist (skipped).
     """
@@ -83,6 +84,33 @@ def is_validation(key: str, val_fraction: float) -> bool:
 def in_fraction(key: str, fraction: float) -> bool:
     """Whether a trajectory is in the first ``fraction`` of the data (e.g. halfPreTrain's half)."""
     return fraction >= 1.0 or unit_hash(f"subset:{key}") < fraction
+
+
+def _subset_rank(ref: TrajectoryRef) -> float:
+    return unit_hash(f"subset:{ref.key}")
+
+
+def budgeted(refs: Sequence[TrajectoryRef], max_trajectories: Optional[int]) -> list[TrajectoryRef]:
+    """The ``max_trajectories`` trajectories of lowest subset hash (all when ``None``), in stored order."""
+    if max_trajectories is None or max_trajectories >= len(refs):
+        return list(refs)
+    keep = {r.key for r in sorted(refs, key=_subset_rank)[:max_trajectories]}
+    return [r for r in refs if r.key in keep]
+
+
+def fraction_of(refs: Sequence[TrajectoryRef], fraction: float, budget: bool) -> list[TrajectoryRef]:
+    """The first ``fraction`` of ``refs`` by subset hash, in stored order.
+
+    Without a budget this is the fixed hash threshold of :func:`in_fraction` (adding data never
+    changes which old trajectories are in); within a budget (already the lowest hashes) it is the
+    ``round(fraction * len(refs))`` lowest, so halfPreTrain keeps half of the budget.
+    """
+    if fraction >= 1.0:
+        return list(refs)
+    if not budget:
+        return [r for r in refs if in_fraction(r.key, fraction)]
+    keep = {r.key for r in sorted(refs, key=_subset_rank)[:round(fraction * len(refs))]}
+    return [r for r in refs if r.key in keep]
 
 
 def _meta_ref(key: str, meta: dict[str, Any], url: str) -> TrajectoryRef:
@@ -158,9 +186,15 @@ def stage_data(stage_name: str, stage: Any, data_cfg: Any) -> StageData:
         if ref.key in seen:
             raise ConfigError(f"stages.{stage_name}.datasets", f"trajectory {ref.key} is in two datasets (or shards)")
         seen.add(ref.key)
-    val = tuple(r for r in refs if is_validation(r.key, data_cfg.val_fraction))
+    cap = getattr(stage, "max_trajectories", None)
+    pool = budgeted(refs, cap)
+    val = tuple(r for r in pool if is_validation(r.key, data_cfg.val_fraction))
     val_keys = {r.key for r in val}
-    train = tuple(r for r in refs if r.key not in val_keys and in_fraction(r.key, stage.fraction))
+    rest = [r for r in pool if r.key not in val_keys]
+    train = tuple(fraction_of(rest, stage.fraction, budget=cap is not None and cap < len(refs)))
+    if cap is not None and cap < len(refs):
+        log.info("%s: budget of %d of %d trajectories (stages.%s.max_trajectories)", stage_name, cap, len(refs),
+                 stage_name)
     return StageData(train=train, val=val, everything=tuple(refs), manifests=manifests, missing=missing)
 
 

@@ -12,10 +12,10 @@ from bench.run import main
 def test_quick_run_writes_every_section(tmp_path: Path) -> None:
     out = tmp_path / "BENCHMARKS.md"
     out.write_text("# Benchmarks\n\nhand-written notes stay\n\n<!-- bench:other -->\nkept\n<!-- /bench:other -->\n")
-    assert main(["--quick", "--only", "hotel", "crowd", "scaling", "loader", "--out", str(out)]) == 0
+    assert main(["--quick", "--only", "hotel", "crowd", "scaling", "loader", "train", "evaluate", "--out", str(out)]) == 0
     text = out.read_text()
     assert "hand-written notes stay" in text and "<!-- bench:other -->\nkept" in text
-    for name in ("hotel", "crowd", "scaling", "loader"):
+    for name in ("hotel", "crowd", "scaling", "loader", "train", "evaluate"):
         assert text.count(f"<!-- bench:{name} -->") == 1
     assert "Command: `python -m bench.run --quick" in text and "nproc" in text and "load average" in text
     hotel = re.search(r"<!-- bench:hotel -->(.*?)<!-- /bench:hotel -->", text, re.S).group(1)
@@ -24,7 +24,9 @@ def test_quick_run_writes_every_section(tmp_path: Path) -> None:
         frames, per_core = row.split("|")[2:4]
         assert int(frames) > 0 and float(per_core) > 0
     assert "| workers=2 |" in text
-    assert "not available yet" in text or "| loader" in text
+    for metric in ("loader windows/s", "training samples/s", "evaluator steps/s per core, orca"):
+        row = next(line for line in text.splitlines() if line.startswith(f"| {metric} |"))
+        assert float(row.split("|")[2]) > 0
 
 
 def test_sections_are_replaced_in_place(tmp_path: Path) -> None:

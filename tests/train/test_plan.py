@@ -8,7 +8,7 @@ import pytest
 
 from tests.train.conftest import SYNTHETIC_LAYOUT
 from train.data import WindowSpec, plan_epoch
-from train.index import TrajectoryRef, in_fraction, is_validation, scan_datasets, stage_data
+from train.index import TrajectoryRef, budgeted, fraction_of, in_fraction, is_validation, scan_datasets, stage_data
 
 SPEC = WindowSpec(frames=3, pad_start=True, input_hw=(24, 32), pool="mean")
 
@@ -69,6 +69,26 @@ def test_validation_hold_out_is_fixed_per_key_and_about_the_fraction() -> None:
     assert set(held) <= {k for k in keys if is_validation(k, 0.2)}  # growing the fraction only adds
     half = [k for k in keys if in_fraction(k, 0.5)]
     assert 900 < len(half) < 1100 and all(in_fraction(k, 1.0) for k in keys)
+
+
+def test_a_budget_is_a_fixed_nested_subset_and_fraction_halves_it() -> None:
+    refs = [TrajectoryRef(f"hotel_synthetic_{i:06d}", "x.tar", 20, 64, 48, 7.0, (0, 1, 0, 1)) for i in range(1000)]
+    small, large = budgeted(refs, 100), budgeted(refs, 200)
+    assert len(small) == 100 and len(large) == 200 and set(small) < set(large)
+    assert [r.key for r in small] == sorted(r.key for r in small)  # stored order kept
+    assert budgeted(refs, None) == refs and budgeted(refs, 5000) == refs
+    half = fraction_of(small, 0.5, budget=True)
+    assert len(half) == 50 and set(half) < set(small)
+    # Without a budget the threshold of in_fraction applies (stable when data is added).
+    assert fraction_of(refs, 0.5, budget=False) == [r for r in refs if in_fraction(r.key, 0.5)]
+
+
+def test_stage_budget_caps_train_and_validation(tiny_root: Path, train_cfg) -> None:
+    full = stage_data("pretrain", train_cfg().stages.pretrain, train_cfg().data)
+    n = len(full.everything)
+    capped_cfg = train_cfg(f"stages.pretrain.max_trajectories={n - 1}")
+    capped = stage_data("pretrain", capped_cfg.stages.pretrain, capped_cfg.data)
+    assert len(capped.train) + len(capped.val) == n - 1 and len(capped.everything) == n
 
 
 def test_half_pretrain_keeps_the_validation_set(tiny_root: Path, train_cfg) -> None:
