@@ -25,7 +25,7 @@ from typing import Any, Final
 
 from factory.errors import FactoryError
 from factory.render_unit import WorldSpec, init_worker, run_unit_in_worker, run_units_inline
-from factory.units import WorkUnit
+from factory.units import WorkUnit, longest_first
 
 log = logging.getLogger(__name__)
 _PR_SET_PDEATHSIG: Final = 1  # prctl option, <linux/prctl.h>
@@ -57,7 +57,9 @@ def run_local(
         max_workers=min(workers, len(units)), mp_context=context, initializer=_init_pool_worker,
         initargs=(spec, os.getpid()),
     ) as pool:
-        pending: dict[Future, WorkUnit] = {pool.submit(run_unit_in_worker, u, partial_dir): u for u in units}
+        pending: dict[Future, WorkUnit] = {
+            pool.submit(run_unit_in_worker, u, partial_dir): u for u in longest_first(units)
+        }
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)

@@ -42,7 +42,7 @@ from factory.executors import UnitFailed
 from factory.map_urdf import _publish as publish_files  # atomic, content-addressed cache write
 from factory.render_unit import UnitRenderer, WorldSpec, unit_paths
 from factory.shards import write_atomic
-from factory.units import WorkUnit
+from factory.units import WorkUnit, longest_first
 
 log = logging.getLogger(__name__)
 FAIL_ENV: Final = "SOCNAV_RAY_FAIL"  # test hook (module docstring)
@@ -268,7 +268,7 @@ class _ActorPool:
         self, units: Sequence[WorkUnit], partial_dir: Path, faults: dict[int, Fault], max_retries: int
     ) -> Iterator[tuple[WorkUnit, dict[str, Any]]]:
         """Keep every actor busy until each unit is committed (see :func:`run_ray`)."""
-        queue: deque[tuple[WorkUnit, int]] = deque((unit, 0) for unit in units)
+        queue: deque[tuple[WorkUnit, int]] = deque((unit, 0) for unit in longest_first(units))
         idle = list(range(len(self.actors)))
         in_flight = self.in_flight
         progress = _Progress(units)

@@ -50,3 +50,10 @@ def plan_units(recorded: Sequence[PosedTrack], unit_size: int) -> list[WorkUnit]
             )
         )
     return units
+
+
+def longest_first(units: Sequence[WorkUnit]) -> list[WorkUnit]:
+    """Units in dispatch order for a pool: most frames first (ties by index), so the run does not end
+    with one worker rendering a long unit while the others idle. Output bytes do not depend on it:
+    shards are assembled in unit index order."""
+    return sorted(units, key=lambda u: (-u.n_frames, u.index))
