@@ -10,7 +10,8 @@ defaults:
 
 agents: real          # real | synthetic | mixed
 data_root: ${oc.env:SOCNAV_DATA_ROOT,null}  # null = ../shared/data next to the repo
-out_dir: null         # null = outputs/datasets/<scene>-<agents> under the launch directory
+out_dir: null         # null = outputs/datasets/<scene>-<agents> under the launch directory; or an fsspec URL (s3://...)
+staging_dir: null     # remote out_dir only: where it is rendered before publishing; null = outputs/staging/<url hash>
 workers: 1
 executor: local       # local (process pool) | ray (see docs/scaling.md; ray.* settings)
 unit_size: 8          # recorded pedestrians per work unit (the resume / parallel grain)
@@ -30,4 +31,4 @@ hydra:
     chdir: false
     config:
       override_dirname:
-        exclude_keys: [out_dir, workers, progress, overwrite, executor, data_root]
+        exclude_keys: [out_dir, staging_dir, workers, progress, overwrite, executor, data_root]

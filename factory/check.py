@@ -1,4 +1,7 @@
-"""``python -m factory.check <dataset dir | manifest.json> [--fast] [--workers N]``: verify a dataset.
+"""``python -m factory.check <dataset dir | manifest.json | URL> [--fast] [--workers N]``: verify a dataset.
+
+The dataset may be local or at an fsspec URL (``s3://...``, ``gs://...``, ``file://...``): shards
+are then streamed with ``fsspec.open(url, "rb")``, never written to disk.
 
 Checks (every problem is listed, with its shard, sample key or member, and what is wrong):
 
@@ -33,7 +36,6 @@ from __future__ import annotations
 import argparse
 import logging
 import os
-import stat
 import sys
 import tarfile
 import time
@@ -46,12 +48,14 @@ from typing import Any, Final
 
 from tqdm import tqdm
 
+from factory import storage
 from factory.check_manifest import directory_problems, expectation, load_manifest, locate, manifest_entries
 from factory.check_report import CheckReport, ShardTally, count_problems, short_repr
 from factory.check_sample import Expectation, check_sample
 from factory.errors import FactoryError
 from factory.samples import SAMPLE_EXTS
 from factory.shards import sha256_file, split_member_name
+from factory.storage import Location
 from factory.tar_reader import (
     MEMBER_KINDS, READ_CHUNK_BYTES, TarMember, TarStream, iter_tar_members, unsafe_name_reason,
 )
@@ -170,9 +174,10 @@ class ShardScanner:
         self.tally.frames += frames or 0
 
 
-def scan_shard(path: Path, size_bytes: int, scanner: ShardScanner, on_bytes: Callable[[int], None]) -> str:
-    """Read a shard once: structure and samples checked through ``scanner``; returns its sha256."""
-    with open(path, "rb", buffering=1 << 20) as handle:
+def scan_shard(path: Location, size_bytes: int, scanner: ShardScanner, on_bytes: Callable[[int], None]) -> str:
+    """Read a shard (local path or URL) once: structure and samples checked through ``scanner``; returns
+    its sha256."""
+    with storage.open_binary(path, buffering=1 << 20) as handle:
         stream = TarStream(handle, size_bytes, on_bytes)
         for member in iter_tar_members(stream, lambda message: scanner.problem(None, message)):
             scanner.add(member)
@@ -188,7 +193,7 @@ def scan_shard(path: Path, size_bytes: int, scanner: ShardScanner, on_bytes: Cal
 class _Run:
     """State shared by the shards of one check."""
 
-    root: Path
+    root: Location
     manifest: dict[str, Any]
     fast: bool
     report: CheckReport
@@ -201,26 +206,26 @@ class _Run:
 
 def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
     name, report = entry["name"], run.report
-    path = run.root / name
+    path = storage.join(run.root, name)
     try:
-        info = os.lstat(path)
+        size, regular = storage.stat(path)
     except FileNotFoundError:
         report.add(name, None, "missing: listed in the manifest but not in the dataset directory")
         return
-    if not stat.S_ISREG(info.st_mode):
+    if not regular:
         report.add(name, None, "not a regular file (symlink, directory...)")
         return
     report.shards += 1
-    report.bytes += info.st_size
-    if info.st_size != entry.get("bytes"):
-        report.add(name, None, f"size is {info.st_size} bytes, manifest says {short_repr(entry.get('bytes'))}")
+    report.bytes += size
+    if size != entry.get("bytes"):
+        report.add(name, None, f"size is {size} bytes, manifest says {short_repr(entry.get('bytes'))}")
     try:
         if run.fast:
             digest = run.hashes[name].result() if name in run.hashes else sha256_file(path, HASH_CHUNK_BYTES)
-            run.bar.update(info.st_size)
+            run.bar.update(size)
         else:
             scanner = ShardScanner(name, expectation(run.manifest, entry), run.owners, report, run.pool, run.ahead)
-            digest = scan_shard(path, info.st_size, scanner, run.bar.update)
+            digest = scan_shard(path, size, scanner, run.bar.update)
             report.samples += scanner.tally.samples
             report.frames += scanner.tally.frames
             for message in count_problems(entry, scanner.tally):
@@ -233,11 +238,24 @@ def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
         report.add(name, None, f"sha256 mismatch: the file's is {digest}, the manifest says {claimed}")
 
 
+def _regular_sizes(root: Location, entries: list[dict[str, Any]]) -> dict[str, int]:
+    """{name: size} of the listed shards that are regular files (not symlinks) in the dataset."""
+    sizes = {}
+    for entry in entries:
+        try:
+            size, regular = storage.stat(storage.join(root, entry["name"]))
+        except OSError:
+            continue
+        if regular:
+            sizes[entry["name"]] = size
+    return sizes
+
+
 def check_dataset(path: str | Path, fast: bool = False, progress: bool = False, workers: int = 1) -> CheckReport:
     """Verify a dataset directory (or its ``manifest.json``); see the module docstring.
 
     Args:
-        path: dataset directory or manifest path.
+        path: dataset directory or manifest path, or an fsspec URL of either (read through fsspec).
         fast: manifest and file-level checks with hashes only (no tar parsing or decoding).
         progress: show a tqdm bar over bytes on stderr (datasets >= 64 MiB, interactive only).
         workers: threads decoding samples (full check) or hashing shards (``fast``); 1 = all in this thread.
@@ -251,7 +269,8 @@ def check_dataset(path: str | Path, fast: bool = False, progress: bool = False, 
     manifest = load_manifest(manifest_path, report)
     entries = manifest_entries(manifest, report) if manifest is not None else []
     directory_problems(root, {e["name"] for e in entries} if manifest is not None else None, report)
-    total_bytes = sum((root / e["name"]).stat().st_size for e in entries if (root / e["name"]).is_file())
+    sizes = _regular_sizes(root, entries)
+    total_bytes = sum(sizes.values())
     show = progress and total_bytes >= PROGRESS_MIN_BYTES
     pool = ThreadPoolExecutor(workers, thread_name_prefix="check") if workers > 1 else None
     try:
@@ -259,8 +278,8 @@ def check_dataset(path: str | Path, fast: bool = False, progress: bool = False, 
                   disable=None if show else True) as bar:  # None: tqdm hides itself when stderr is not a tty
             run = _Run(root, manifest or {}, fast, report, bar, pool, ahead=2 * workers if pool else 0)
             if fast and pool is not None:  # hashlib releases the GIL: hash shards side by side
-                run.hashes = {e["name"]: pool.submit(sha256_file, root / e["name"], HASH_CHUNK_BYTES) for e in entries
-                              if (root / e["name"]).is_file() and not (root / e["name"]).is_symlink()}
+                run.hashes = {name: pool.submit(sha256_file, storage.join(root, name), HASH_CHUNK_BYTES)
+                              for name in sizes}
             for entry in entries:
                 _check_shard_file(run, entry)
     finally:
@@ -274,7 +293,7 @@ def check_dataset(path: str | Path, fast: bool = False, progress: bool = False, 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: check a dataset, print the report; returns the exit status (0, 1 or 2)."""
     parser = argparse.ArgumentParser(prog="python -m factory.check", description="Verify a socnav-factory dataset.")
-    parser.add_argument("path", help="dataset directory or its manifest.json")
+    parser.add_argument("path", help="dataset directory or its manifest.json (or an fsspec URL of either)")
     parser.add_argument("--fast", action="store_true", help="manifest, sizes and sha256 only (no decoding)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="threads decoding depth PNGs or hashing shards (default: one per CPU)")

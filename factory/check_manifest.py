@@ -14,12 +14,14 @@ import re
 from pathlib import Path
 from typing import Any, Final
 
+from factory import storage
 from factory.check_report import CheckReport, short_repr
 from factory.check_sample import SOURCES, SPLITS, Expectation, is_num
 from factory.errors import InputFileError
 from factory.manifest import FORMAT, FORMAT_VERSION, MANIFEST_NAME, totals
 from factory.outdir import PARTIAL_DIR, flatten
-from factory.shards import TMP_SUFFIX
+from factory.reader import dataset_dir
+from factory.storage import TMP_SUFFIX, Location
 from factory.tar_reader import unsafe_name_reason
 
 # factory.assemble: <scene>-<source>-<split>-<k:06d>.tar
@@ -123,24 +125,34 @@ def expectation(manifest: dict[str, Any], entry: dict[str, Any]) -> Expectation:
     return Expectation(scene=entry.get("scene"), source=entry.get("source"), split=entry.get("split"), config=known)
 
 
-def directory_problems(root: Path, listed: set[str] | None, report: CheckReport) -> None:
+def directory_problems(root: Location, listed: set[str] | None, report: CheckReport) -> None:
     """Unlisted shards (unless ``listed`` is None: no readable manifest) and leftovers of interrupted runs."""
-    for path in sorted(root.iterdir()):
-        if path.name.endswith(TMP_SUFFIX):
-            report.add(path.name, None, "leftover temporary file of an interrupted write")
-        elif path.name == PARTIAL_DIR:
-            report.add(path.name, None, "leftover partial-run state (a run stopped after writing the manifest?)")
-        elif path.name.endswith(".tar") and listed is not None and path.name not in listed:
-            report.add(path.name, None, "unlisted shard: a .tar file that the manifest does not list")
+    for name in storage.list_names(root):
+        if name.endswith(TMP_SUFFIX):
+            report.add(name, None, "leftover temporary file of an interrupted write")
+        elif name == PARTIAL_DIR:
+            report.add(name, None, "leftover partial-run state (a run stopped after writing the manifest?)")
+        elif name.endswith(".tar") and listed is not None and name not in listed:
+            report.add(name, None, "unlisted shard: a .tar file that the manifest does not list")
 
 
-
-def locate(path: str | Path) -> tuple[Path, Path]:
-    """(dataset directory, manifest path) from either.
+def locate(path: str | Path) -> tuple[Location, Location]:
+    """(dataset directory, manifest path) from either; a URL (``s3://...``, ``memory://...``) stays a URL.
 
     Raises:
         InputFileError: the path does not exist or holds no manifest (a usage error).
     """
+    if storage.is_remote(path):
+        url = str(path).rstrip("/")
+        if problem := storage.url_problem(url):
+            raise InputFileError(url, problem)
+        root = dataset_dir(url)
+        manifest_url = str(storage.join(root, MANIFEST_NAME))
+        if not storage.is_file(manifest_url):
+            problem = "no such file or directory" if not storage.exists(url) else (
+                f"no {MANIFEST_NAME}: not a finished socnav-factory dataset")
+            raise InputFileError(url, problem)
+        return root, manifest_url
     path = Path(path)
     if not path.exists():
         raise InputFileError(path, "no such file or directory")
@@ -150,7 +162,7 @@ def locate(path: str | Path) -> tuple[Path, Path]:
     return manifest_path.parent, manifest_path
 
 
-def load_manifest(manifest_path: Path, report: CheckReport) -> dict[str, Any] | None:
+def load_manifest(manifest_path: Location, report: CheckReport) -> dict[str, Any] | None:
     """The manifest dict, or None (problem reported) if it is not valid JSON.
 
     Raises:
@@ -161,7 +173,7 @@ def load_manifest(manifest_path: Path, report: CheckReport) -> dict[str, Any] | 
         raise ValueError(f"{constant} is not valid JSON")
 
     try:
-        manifest = json.loads(manifest_path.read_bytes(), parse_constant=reject)
+        manifest = json.loads(storage.read_bytes(manifest_path), parse_constant=reject)
     except OSError as exc:
         report.add(MANIFEST_NAME, None, f"cannot be read ({exc.strerror or exc})")
         return None
@@ -171,4 +183,3 @@ def load_manifest(manifest_path: Path, report: CheckReport) -> dict[str, Any] | 
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise InputFileError(manifest_path, f"not a {FORMAT} manifest")
     return manifest
-

@@ -59,7 +59,7 @@ class CheckReport:
     """Outcome of :func:`factory.check.check_dataset`.
 
     Attributes:
-        root: dataset directory.
+        root: dataset directory (a Path, or the URL of a remote dataset).
         fast: True for the file-level check only (manifest, sizes, hashes).
         problems: every problem found, in discovery order.
         shards: shards listed in the manifest that were examined.
@@ -68,7 +68,7 @@ class CheckReport:
         elapsed_s: wall time of the check, seconds.
     """
 
-    root: Path
+    root: Path | str
     fast: bool
     problems: list[Problem] = field(default_factory=list)
     shards: int = 0

@@ -18,6 +18,7 @@ from omegaconf import MISSING
 
 from factory.config_executor import EXECUTOR_KEYS, RayConfig, validate_executor_config
 from factory.errors import ConfigError
+from factory.storage import check_url, is_remote
 
 REPO_ROOT: Final = Path(__file__).resolve().parents[1]
 CONF_DIR: Final = REPO_ROOT / "conf"
@@ -157,7 +158,8 @@ class FactoryConfig:
     preview: PreviewConfig = field(default_factory=PreviewConfig)
     agents: str = "real"  # real | synthetic | mixed
     data_root: Optional[str] = None  # None = ../shared/data next to the repo (YAML default: $SOCNAV_DATA_ROOT)
-    out_dir: Optional[str] = None  # None = outputs/datasets/<scene>[-<agents>]
+    out_dir: Optional[str] = None  # None = outputs/datasets/<scene>[-<agents>]; or an fsspec URL (s3://...)
+    staging_dir: Optional[str] = None  # remote out_dir only: local render dir; None = outputs/staging/<url hash>
     workers: int = 1
     executor: str = "local"  # local (process pool) | ray (factory/config_executor.py, docs/scaling.md)
     ray: RayConfig = field(default_factory=RayConfig)
@@ -171,7 +173,9 @@ class FactoryConfig:
 
 # Keys that change how a run executes but never what it writes (excluded from the manifest's
 # recorded config and from the resume comparison).
-EXECUTION_KEYS: Final = ("workers", "out_dir", "overwrite", "progress", "preview", "data_root", *EXECUTOR_KEYS)
+EXECUTION_KEYS: Final = (
+    "workers", "out_dir", "staging_dir", "overwrite", "progress", "preview", "data_root", *EXECUTOR_KEYS
+)
 
 
 def register_configs() -> None:
@@ -249,3 +253,7 @@ def validate_factory_config(cfg: Any) -> None:
     _check(0 <= cfg.writer.png_compression <= 9, "writer.png_compression", "must be in 0..9")
     _check(cfg.humans.height_m > cfg.camera.eye_height_m * 0.5, "humans.height_m", "implausibly small")
     validate_executor_config(cfg)
+    if is_remote(cfg.out_dir):
+        check_url(cfg.out_dir, "out_dir")
+    _check(not is_remote(cfg.get("staging_dir")), "staging_dir", "must be a local directory (it is where a remote "
+           "out_dir is rendered before it is published)")

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from factory.config import REPO_ROOT
+from factory.storage import Location, base_name, is_remote, join, read_bytes
 
 MANIFEST_NAME: Final = "manifest.json"
 FORMAT: Final = "socnav-factory-dataset"
@@ -95,21 +96,31 @@ def manifest_bytes(manifest: dict[str, Any]) -> bytes:
     return (json.dumps(manifest, sort_keys=True, indent=1, allow_nan=False) + "\n").encode()
 
 
-def read_manifest(path: Path) -> dict[str, Any]:
-    """Load a manifest from a dataset directory or a manifest file path.
+def manifest_location(path: Location) -> Location:
+    """The manifest file of a dataset given as its directory or its ``manifest.json`` (path or URL)."""
+    if is_remote(path):
+        return path if base_name(path) == MANIFEST_NAME else join(path, MANIFEST_NAME)
+    path = Path(path)
+    return path / MANIFEST_NAME if path.is_dir() else path
+
+
+def read_manifest(path: Location) -> dict[str, Any]:
+    """Load a manifest from a dataset directory or a manifest file (local path or fsspec URL).
 
     Raises:
         FactoryError: missing, not JSON, or not a socnav-factory manifest.
     """
     from factory.errors import InputFileError
 
-    path = Path(path)
-    if path.is_dir():
-        path = path / MANIFEST_NAME
-    if not path.is_file():
+    path = manifest_location(path)
+    try:
+        data = read_bytes(path) if is_remote(path) or path.is_file() else None
+    except FileNotFoundError:
+        data = None
+    if data is None:
         raise InputFileError(path, "no manifest.json (not a finished socnav-factory dataset)")
     try:
-        manifest = json.loads(path.read_text())
+        manifest = json.loads(data.decode())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputFileError(path, f"manifest is not valid JSON ({exc})") from None
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:

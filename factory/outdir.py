@@ -33,7 +33,7 @@ PARTIAL_DIR: Final = ".partial"
 RUN_STATE: Final = "run.json"
 KILL_AT_ENV: Final = "SOCNAV_FACTORY_KILL_AT"  # test hook, "<stage>:<n>" (see crash_point)
 # Where a run can be killed by the hook, in the order a run reaches them.
-KILL_STAGES: Final = ("overwrite", "unit", "shard_tmp", "shard", "manifest", "cleanup")
+KILL_STAGES: Final = ("overwrite", "unit", "shard_tmp", "shard", "manifest", "cleanup", "publish")
 _stage_counts: dict[str, int] = {}
 
 
@@ -45,7 +45,8 @@ def crash_point(stage: str) -> None:
     ``unit`` (a unit's tar and record committed in ``.partial/``), ``shard_tmp`` (a final shard's
     ``.tmp`` written, before its commit and rename), ``shard`` (a final shard renamed into place),
     ``manifest`` (every shard final, no manifest yet), ``cleanup`` (manifest written, ``.partial/``
-    not yet removed).
+    not yet removed), ``publish`` (a remote out_dir: a shard uploaded, the manifest not yet;
+    :mod:`factory.publish`).
     """
     wanted = os.environ.get(KILL_AT_ENV)
     if not wanted:
@@ -142,7 +143,8 @@ def clear_dataset_files(out_dir: Path) -> None:
         shutil.rmtree(state_path.parent)
 
 
-def prepare_out_dir(out_dir: Path, fingerprint: dict[str, Any], overwrite: bool) -> OutDirState:
+def prepare_out_dir(out_dir: Path, fingerprint: dict[str, Any], overwrite: bool, where: str | None = None
+                    ) -> OutDirState:
     """Decide whether a run starts, resumes or has nothing to do; refuse a conflicting directory.
 
     Args:
@@ -150,7 +152,10 @@ def prepare_out_dir(out_dir: Path, fingerprint: dict[str, Any], overwrite: bool)
         fingerprint: ``{"config": ..., "code_version": ...}`` of this run.
         overwrite: clear an existing dataset of another config instead of refusing (a directory that
             is not a dataset is refused all the same: its files are never deleted).
+        where: how messages name the directory (default ``out_dir`` itself; a remote out_dir's
+            staging directory is named with its URL).
     """
+    where = where or str(out_dir)
     _ensure_writable(out_dir)
     if overwrite and is_dataset_dir(out_dir):
         clear_dataset_files(out_dir)
@@ -158,29 +163,43 @@ def prepare_out_dir(out_dir: Path, fingerprint: dict[str, Any], overwrite: bool)
     if (out_dir / MANIFEST_NAME).exists():
         manifest = read_manifest(out_dir)
         previous = {"config": manifest.get("config"), "code_version": manifest.get("code_version")}
-        if previous == fingerprint:
-            return OutDirState.COMPLETE
-        raise FactoryError(
-            f"out_dir {out_dir} holds a dataset made with a different config or code "
-            f"({describe_difference(previous, fingerprint)}); use another out_dir or overwrite=true"
-        )
+        return compare_previous(where, previous, fingerprint, finished=True)
     if state_path.exists():
-        previous = json.loads(state_path.read_text())
-        if previous == fingerprint:
-            return OutDirState.RESUME
-        raise FactoryError(
-            f"out_dir {out_dir} holds an unfinished run of a different config or code "
-            f"({describe_difference(previous, fingerprint)}); use another out_dir or overwrite=true"
-        )
-    leftovers = _leftovers(out_dir)
-    if leftovers:
-        raise FactoryError(
-            f"out_dir {out_dir} is not empty and is not a socnav-factory dataset "
-            f"(found {', '.join(leftovers[:5])}); use an empty directory"
-        )
+        return compare_previous(where, json.loads(state_path.read_text()), fingerprint, finished=False)
+    refuse_leftovers(where, _leftovers(out_dir))
     (out_dir / PARTIAL_DIR).mkdir(exist_ok=True)
     write_atomic(state_path, json.dumps(fingerprint, sort_keys=True).encode())
     return OutDirState.FRESH
+
+
+def compare_previous(where: str, previous: Any, fingerprint: dict[str, Any], finished: bool) -> OutDirState:
+    """COMPLETE (``finished``) or RESUME when a directory's recorded run is this one; else refused.
+
+    Args:
+        where: the out_dir as the user gave it (for the message).
+        previous: the recorded ``{"config", "code_version"}`` (manifest, or ``.partial/run.json``).
+        fingerprint: this run's.
+        finished: ``previous`` comes from a manifest.
+
+    Raises:
+        FactoryError: a different config or code, naming the keys that differ.
+    """
+    if previous == fingerprint:
+        return OutDirState.COMPLETE if finished else OutDirState.RESUME
+    what = "a dataset made with" if finished else "an unfinished run of"
+    raise FactoryError(
+        f"out_dir {where} holds {what} a different config or code "
+        f"({describe_difference(previous, fingerprint)}); use another out_dir or overwrite=true"
+    )
+
+
+def refuse_leftovers(where: str, leftovers: list[str]) -> None:
+    """Refuse a directory that holds files but no socnav-factory dataset (they are never deleted)."""
+    if leftovers:
+        raise FactoryError(
+            f"out_dir {where} is not empty and is not a socnav-factory dataset "
+            f"(found {', '.join(leftovers[:5])}); use an empty directory"
+        )
 
 
 def remove_stale_temporaries(out_dir: Path) -> int:

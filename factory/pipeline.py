@@ -3,7 +3,8 @@
 Order of work, so bad input never leaves half-written output: validate the config, read every
 input (tracks, map, geometry), build the population and plan the units — all before ``out_dir`` is
 touched; then render the units (resuming completed ones), assemble the shards, write the manifest
-last, and remove the partial state.
+last, and remove the partial state. A remote ``out_dir`` (an fsspec URL) is checked first, the
+dataset made in a local staging directory the same way, then published (:mod:`factory.publish`).
 """
 
 from __future__ import annotations
@@ -28,10 +29,12 @@ from factory.executors import run_local
 from factory.manifest import MANIFEST_NAME, build_manifest, code_version, manifest_bytes, read_manifest
 from factory.outdir import PARTIAL_DIR, OutDirState, crash_point, prepare_out_dir, remove_stale_temporaries
 from factory.population import PosedTrack, max_concurrent, pose_track, split_of
+from factory.publish import finish_complete, prepare_remote, publish, staging_dir
 from factory.render_unit import WorldSpec, unit_paths
 from factory.samples import sample_key
 from factory.scene import Scene, load_scene
 from factory.shards import write_atomic
+from factory.storage import is_remote
 from factory.tracks import resample_tracks
 from factory.units import WorkUnit, plan_units
 
@@ -42,7 +45,7 @@ log = logging.getLogger(__name__)
 class FactoryReport:
     """What a run did (printed as the final summary, returned to callers and tests)."""
 
-    out_dir: Path
+    out_dir: Path | str  # a local path, or the URL of a remote out_dir
     state: str
     pedestrians: int = 0
     frames: int = 0
@@ -77,8 +80,11 @@ def content_config(cfg: DictConfig) -> dict[str, Any]:
     return tree
 
 
-def resolve_out_dir(cfg: DictConfig) -> Path:
-    """``out_dir`` as an absolute path; default ``outputs/datasets/<scene>-<agents>`` in the cwd."""
+def resolve_out_dir(cfg: DictConfig) -> Path | str:
+    """``out_dir`` as an absolute path (a URL as given, without a trailing slash); default
+    ``outputs/datasets/<scene>-<agents>`` in the cwd."""
+    if is_remote(cfg.out_dir):
+        return cfg.out_dir.rstrip("/")
     chosen = cfg.out_dir or f"outputs/datasets/{cfg.scene.name}-{cfg.agents}"
     return Path(chosen).expanduser().resolve()
 
@@ -156,10 +162,33 @@ def run_factory(cfg: DictConfig) -> FactoryReport:
     if outside:
         log.warning("%d of %d trajectories leave the map bounds or cross an obstacle (kept)", outside, len(world))
     units = plan_units(recorded, cfg.unit_size)
-    out_dir = resolve_out_dir(cfg)
+    target = resolve_out_dir(cfg)
     fingerprint = {"config": content_config(cfg), "code_version": code_version()}
-    state = prepare_out_dir(out_dir, fingerprint, cfg.overwrite)
-    report = FactoryReport(out_dir=out_dir, state=state.value, skipped=skipped, outside_map=outside)
+    report = FactoryReport(out_dir=target, state="", skipped=skipped, outside_map=outside)
+    if not is_remote(target):
+        return _make_dataset(cfg, scene, world, units, target, fingerprint, report, started)
+    staging = staging_dir(cfg.get("staging_dir"), target)
+    if prepare_remote(target, fingerprint, cfg.overwrite) is OutDirState.COMPLETE:
+        finish_complete(target, staging)
+        report.state = "already complete"
+        return _fill_from_manifest(report, read_manifest(target), started)
+    where = f"{target} (staged in {staging})"
+    _make_dataset(cfg, scene, world, units, staging, fingerprint, report, started, where)
+    if report.state == "already complete":  # a run killed while publishing: its staged dataset is whole
+        report.state = "resumed"
+    publish(staging, target, fingerprint)
+    report.out_dir = target
+    report.wall_s = time.perf_counter() - started
+    return report
+
+
+def _make_dataset(
+    cfg: DictConfig, scene: Scene, world: list[PosedTrack], units: list[WorkUnit], out_dir: Path,
+    fingerprint: dict[str, Any], report: FactoryReport, started: float, where: str | None = None,
+) -> FactoryReport:
+    """Render, resume or recognise the dataset in the local ``out_dir`` (``report`` filled in)."""
+    state = prepare_out_dir(out_dir, fingerprint, cfg.overwrite, where)
+    report.out_dir, report.state = out_dir, state.value
     partial_dir = out_dir / PARTIAL_DIR
     if state is OutDirState.COMPLETE:
         if partial_dir.exists():  # a run killed after writing its manifest, before its clean-up
@@ -174,7 +203,7 @@ def run_factory(cfg: DictConfig) -> FactoryReport:
     parts = [(unit_paths(partial_dir, u.index)[0], records[u.index]) for u in units]
     shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
     manifest = build_manifest(
-        fingerprint["config"], scene.inputs, shards, skipped, {"trajectories_leaving_map": outside}
+        fingerprint["config"], scene.inputs, shards, report.skipped, {"trajectories_leaving_map": report.outside_map}
     )
     crash_point("manifest")
     write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(manifest))

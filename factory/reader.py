@@ -3,6 +3,9 @@
 >>> for traj in iter_trajectories("outputs/datasets/hotel-real", split="train"):
 ...     traj.depth_mm.shape, traj.array("x_m").shape   # (N, H, W), (N,)
 
+A dataset may also be an fsspec URL (``s3://bucket/datasets/hotel-real``, ``file://...``): its
+manifest and shards are then read with ``fsspec.open(url, "rb")`` (see :mod:`factory.storage`).
+
 Never unpickles: samples are PNG + JSON only (see :mod:`factory.samples`).
 """
 
@@ -12,13 +15,17 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from factory.manifest import read_manifest
+from factory.manifest import MANIFEST_NAME, read_manifest
 from factory.samples import Trajectory, decode_sample
 from factory.shards import iter_raw_samples
+from factory.storage import Location, base_name, is_remote, join
 
 
-def dataset_dir(path: str | Path) -> Path:
-    """A dataset directory from a directory or a ``manifest.json`` path."""
+def dataset_dir(path: Location) -> Location:
+    """A dataset directory from a directory or a ``manifest.json`` path (a URL stays a URL)."""
+    if is_remote(path):
+        url = path.rstrip("/")
+        return url[: -len(MANIFEST_NAME) - 1] if base_name(url) == MANIFEST_NAME else url
     path = Path(path)
     return path.parent if path.is_file() else path
 
@@ -36,14 +43,14 @@ def select_shards(
     ]
 
 
-def shard_urls(path: str | Path, **filters: str | None) -> list[str]:
-    """Paths of the selected shards of a dataset (for WebDataset pipelines)."""
+def shard_urls(path: Location, **filters: str | None) -> list[str]:
+    """Paths (or URLs) of the selected shards of a dataset (for WebDataset pipelines)."""
     root = dataset_dir(path)
-    return [str(root / s["name"]) for s in select_shards(read_manifest(root), **filters)]
+    return [str(join(root, s["name"])) for s in select_shards(read_manifest(root), **filters)]
 
 
 def iter_trajectories(
-    path: str | Path, split: str | None = None, source: str | None = None, scene: str | None = None
+    path: Location, split: str | None = None, source: str | None = None, scene: str | None = None
 ) -> Iterator[Trajectory]:
     """Yield every matching pedestrian trajectory, shard by shard, in stored order."""
     for url in shard_urls(path, split=split, source=source, scene=scene):

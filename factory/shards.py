@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Final
 
-TMP_SUFFIX: Final = ".tmp"
+from factory.storage import TMP_SUFFIX, Location, is_remote, open_binary
+
 _MEMBER_MODE: Final = 0o444
 
 
@@ -82,10 +83,10 @@ def write_atomic(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def sha256_file(path: Path, chunk_bytes: int = 1 << 22) -> str:
-    """Hex sha256 of a file, read in 4 MiB chunks."""
+def sha256_file(path: Location, chunk_bytes: int = 1 << 22) -> str:
+    """Hex sha256 of a file (local path or fsspec URL), read in 4 MiB chunks."""
     digest = hashlib.sha256()
-    with open(path, "rb") as handle:
+    with open_binary(path) as handle:
         while block := handle.read(chunk_bytes):
             digest.update(block)
     return digest.hexdigest()
@@ -108,11 +109,16 @@ def split_member_name(name: str) -> tuple[str, str]:
     return prefix + key, ext
 
 
-def iter_raw_samples(source: str | Path | BinaryIO) -> Iterator[RawSample]:
+def iter_raw_samples(source: Location | BinaryIO) -> Iterator[RawSample]:
     """Group a tar's regular-file members into samples by key, in file order (nothing extracted).
 
-    Members of one sample must be consecutive, as WebDataset requires.
+    ``source``: a local path, an fsspec URL (opened with ``fsspec.open(url, "rb")``) or a binary file
+    object. Members of one sample must be consecutive, as WebDataset requires.
     """
+    if is_remote(source):
+        with open_binary(source) as handle:
+            yield from iter_raw_samples(handle)
+        return
     tar = tarfile.open(source, mode="r|") if isinstance(source, (str, Path)) else tarfile.open(fileobj=source, mode="r|")
     with tar:
         key: str | None = None
