@@ -5,7 +5,8 @@ Each epoch is *planned* from the trajectory index before any depth is read
 window ends (with a random phase when ``train_stride > 1``), and the resulting sequence is cut into
 one contiguous, window-balanced chunk per consumer (``world_size x workers``). A consumer streams
 only the shards its chunk touches, through ``webdataset`` (``SimpleShardList`` ->
-``tarfile_to_samples`` -> key filter -> decode -> windows), and decodes only its own trajectories,
+``tarfile_to_samples`` -> key filter -> decode -> windows; shards at fsspec URLs are opened with
+``fsspec.open(url, "rb")``), and decodes only its own trajectories,
 so shards are split across ranks and loader workers even when there are fewer shards than
 consumers. Every rank runs the same number of optimiser steps (:attr:`EpochPlan.steps`), computed
 from the plan, so DDP ranks never wait for one another at the end of an epoch.
@@ -13,7 +14,7 @@ from the plan, so DDP ranks never wait for one another at the end of an epoch.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -21,8 +22,10 @@ import numpy as np
 import torch
 import webdataset as wds
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
+from webdataset.tariterators import group_by_keys, tar_file_expander
 
 from factory.samples import DEPTH_EXT, META_EXT, decode_sample
+from factory.storage import is_remote, open_binary
 from train.index import TrajectoryRef, unit_hash
 from train.inputs import PositionNormaliser
 from train.windows import Window, ordered_windows, pooled_windows, trajectory_arrays, window_ends
@@ -153,9 +156,10 @@ class WindowStream(IterableDataset):
         """Decode this chunk's trajectories from its shards, in chunk order."""
         wanted = {p.ref.key: p for p in chunk}
         urls = list(dict.fromkeys(p.ref.url for p in chunk))
+        remote = any(is_remote(url) for url in urls)
         pipeline = wds.DataPipeline(
             wds.SimpleShardList(urls),
-            wds.tarfile_to_samples(),
+            *((_fsspec_streams, tar_file_expander, group_by_keys) if remote else (wds.tarfile_to_samples(),)),
             wds.select(lambda s: s["__key__"] in wanted),
         )
         for sample in pipeline:
@@ -174,6 +178,14 @@ class WindowStream(IterableDataset):
             return ordered_windows(items, self.spec.frames)
         rng = np.random.default_rng([self.seed, self.epoch, self.rank, worker])
         return pooled_windows(items, self.spec.frames, self.shuffle_pool, rng)
+
+
+def _fsspec_streams(shards: Iterable[dict]) -> Iterator[dict]:
+    """WebDataset's url opener for fsspec URLs: each shard opened with ``fsspec.open(url, "rb")``, closed
+    when the next one is asked for (webdataset's own opener knows no ``s3://`` or ``memory://``)."""
+    for shard in shards:
+        with open_binary(shard["url"]) as stream:
+            yield {**shard, "stream": stream}
 
 
 def _init_worker(_: int) -> None:

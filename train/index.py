@@ -14,6 +14,7 @@ import json
 import logging
 import tarfile
 from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final, Optional
@@ -23,6 +24,7 @@ from factory.manifest import MANIFEST_NAME, read_manifest
 from factory.reader import select_shards
 from factory.samples import META_EXT
 from factory.shards import split_member_name
+from factory.storage import Location, check_url, is_file, is_remote, join, open_binary, read_bytes
 
 log = logging.getLogger(__name__)
 TRAIN_SPLIT: Final = "train"  # the factory's split names; "test" is reserved for the evaluator
@@ -35,7 +37,7 @@ class TrajectoryRef:
 
     Attributes:
         key: sample key, ``<scene>_<source>_<ped_id:06d>``.
-        url: shard path.
+        url: shard path (or fsspec URL).
         n_frames: frames in the trajectory.
         width_px, height_px: native frame size.
         max_range_m: d_max of its depth frames.
@@ -60,7 +62,7 @@ class StageData:
             ``fraction``).
         val: held-out trajectories (within ``max_trajectories``).
         everything: every matching train-split trajectory (before budget, hold-out and ``fraction``).
-        manifests: {dataset dir: sha256 of its manifest.json}.
+        manifests: {dataset dir or URL: sha256 of its manifest.json}.
         missing: configured dataset dirs that do not exist (skipped).
     """
 
@@ -130,11 +132,20 @@ def _meta_ref(key: str, meta: dict[str, Any], url: str) -> TrajectoryRef:
     return ref
 
 
+def _open_tar(url: str, stack: ExitStack) -> tarfile.TarFile:
+    """A seekable tar reader: plain ``tarfile`` for a local path, over ``fsspec.open(url, "rb")`` for a URL."""
+    if not is_remote(url):
+        return stack.enter_context(tarfile.open(url, mode="r:"))
+    handle = stack.enter_context(open_binary(url))
+    return stack.enter_context(tarfile.open(fileobj=handle, mode="r:"))
+
+
 def scan_shard(url: str) -> list[TrajectoryRef]:
-    """Read every ``meta.json`` of a shard, in stored order (depth payloads are seeked over)."""
+    """Read every ``meta.json`` of a shard (local path or URL), in stored order (depth payloads are seeked over)."""
     refs = []
     try:
-        with tarfile.open(url, mode="r:") as tar:
+        with ExitStack() as stack:
+            tar = _open_tar(url, stack)
             for member in tar:
                 key, ext = split_member_name(member.name)
                 if not member.isfile() or ext != META_EXT:
@@ -146,25 +157,39 @@ def scan_shard(url: str) -> list[TrajectoryRef]:
     return refs
 
 
-def resolve_dataset(root: str, name: str) -> Path:
-    """A dataset dir from a name relative to ``data.root`` or an absolute path."""
+def resolve_dataset(root: str, name: str) -> Location:
+    """A dataset dir from a name relative to ``data.root`` or an absolute path; either may be an fsspec
+    URL (``data.root=s3://bucket/datasets`` + ``hotel-real``, or a URL as the name)."""
+    if is_remote(name):
+        return name.rstrip("/")
     path = Path(name).expanduser()
+    if not path.is_absolute() and is_remote(root):
+        return join(root, name)
     return (path if path.is_absolute() else Path(root).expanduser() / path).resolve()
 
 
 def scan_datasets(
-    dirs: Sequence[Path], source: Optional[str], scenes: Optional[Sequence[str]]
+    dirs: Sequence[Location], source: Optional[str], scenes: Optional[Sequence[str]]
 ) -> tuple[list[TrajectoryRef], dict[str, str]]:
     """Train-split trajectories of existing datasets matching the filters, and their manifest hashes."""
     refs: list[TrajectoryRef] = []
     manifests: dict[str, str] = {}
     for root in dirs:
         manifest = read_manifest(root)
-        manifests[str(root)] = hashlib.sha256((root / MANIFEST_NAME).read_bytes()).hexdigest()
+        manifests[str(root)] = hashlib.sha256(read_bytes(join(root, MANIFEST_NAME))).hexdigest()
         for entry in select_shards(manifest, split=TRAIN_SPLIT, source=source):
             if scenes is None or entry["scene"] in scenes:
-                refs.extend(scan_shard(str(root / entry["name"])))
+                refs.extend(scan_shard(str(join(root, entry["name"]))))
     return refs, manifests
+
+
+def _check_urls(stage_name: str, data_cfg: Any, names: Sequence[str]) -> None:
+    """A URL in ``data.root`` or a stage's datasets must name a protocol fsspec can open here."""
+    if is_remote(data_cfg.root):
+        check_url(data_cfg.root, "data.root")
+    for name in names:
+        if is_remote(name):
+            check_url(name, f"stages.{stage_name}.datasets")
 
 
 def stage_data(stage_name: str, stage: Any, data_cfg: Any) -> StageData:
@@ -175,8 +200,9 @@ def stage_data(stage_name: str, stage: Any, data_cfg: Any) -> StageData:
         stage: a :class:`~train.config.StageConfig` node.
         data_cfg: the ``data`` node (``root``, ``val_fraction``).
     """
+    _check_urls(stage_name, data_cfg, stage.datasets)
     dirs = [resolve_dataset(data_cfg.root, name) for name in stage.datasets]
-    present = [d for d in dirs if (d / MANIFEST_NAME).is_file()]
+    present = [d for d in dirs if is_file(join(d, MANIFEST_NAME))]
     missing = tuple(str(d) for d in dirs if d not in present)
     if missing and stage.enabled:
         log.warning("%s: dataset(s) not found, skipped: %s", stage_name, ", ".join(missing))
