@@ -14,6 +14,8 @@ from the plan, so DDP ranks never wait for one another at the end of an epoch.
 
 from __future__ import annotations
 
+import multiprocessing
+import multiprocessing.context
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 
@@ -194,6 +196,19 @@ def _init_worker(_: int) -> None:
     cv2.setNumThreads(1)
 
 
+def loader_context() -> multiprocessing.context.BaseContext:
+    """The loader workers' start method: forkserver (workers start from a clean process, never from a
+    fork of one holding threads and locks; a fork after Ray/PyBullet/OpenMP threads can deadlock).
+
+    A forkserver child re-applies the parent's *default* start method; inside a Hydra joblib sweep job
+    that default is loky's, which the child does not know ("cannot find context for 'loky'"), so a
+    non-standard default is reset to forkserver first.
+    """
+    if multiprocessing.get_start_method(allow_none=True) not in (None, "fork", "spawn", "forkserver"):
+        multiprocessing.set_start_method("forkserver", force=True)
+    return multiprocessing.get_context("forkserver")
+
+
 def make_loader(stream: WindowStream, batch_size: int, workers: int, drop_last: bool, pin_memory: bool,
                 prefetch_batches: int) -> DataLoader:
     """A DataLoader over a :class:`WindowStream` (batches are dicts of stacked tensors)."""
@@ -203,7 +218,5 @@ def make_loader(stream: WindowStream, batch_size: int, workers: int, drop_last: 
         stream, batch_size=batch_size, num_workers=workers, drop_last=drop_last, pin_memory=pin_memory,
         worker_init_fn=_init_worker if workers else None,
         prefetch_factor=prefetch_batches if workers else None, persistent_workers=False,
-        # forkserver: workers start from a clean process, never from a fork of one holding
-        # threads and locks (a fork after Ray/PyBullet/OpenMP threads can deadlock).
-        multiprocessing_context="forkserver" if workers else None,
+        multiprocessing_context=loader_context() if workers else None,
     )

@@ -115,3 +115,22 @@ def test_refs_know_their_shard_and_extent(tiny_root: Path) -> None:
     assert ref.box_m == pytest.approx((-2.0, 7.0, -2.0, 2.1))  # x from -2 to the goal at 7, y from the goal at -2
     assert scan_datasets([tiny_root / "tiny-real"], source="synthetic", scenes=None)[0] == []
     assert scan_datasets([tiny_root / "tiny-real"], source=None, scenes=["other"])[0] == []
+
+
+def _windows_in_a_sweep_job(root: str) -> int:
+    """Run a 1-worker loader inside a joblib/loky job process (how `hydra/launcher=parallel` runs jobs)."""
+    refs, _ = scan_datasets([Path(root) / "tiny-real"], source="real", scenes=None)
+    spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean")
+    plan = plan_epoch(refs, spec, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=1,
+                      batch_size=4, drop_last=False)
+    stream = WindowStream(plan, 0, spec, PositionNormaliser.from_points(r.box_m for r in refs), 3, 0, 0)
+    loader = make_loader(stream, batch_size=4, workers=1, drop_last=False, pin_memory=False, prefetch_batches=2)
+    return sum(batch["velocity"].shape[0] for batch in loader)
+
+
+def test_loader_workers_start_inside_a_joblib_sweep_job(tiny_root: Path) -> None:
+    joblib = pytest.importorskip("joblib")  # the sweep extra's launcher runs every job in a loky process
+    counts = joblib.Parallel(n_jobs=2, backend="loky")(joblib.delayed(_windows_in_a_sweep_job)(str(tiny_root))
+                                                       for _ in range(2))
+    expected = _windows_in_a_sweep_job(str(tiny_root))  # the same loader in this (plain) process
+    assert expected > 0 and counts == [expected, expected]
