@@ -9,19 +9,21 @@ RVO2's sequential "already covered by an earlier obstacle line" test is :func:`d
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial import cKDTree
 
-SAMPLE_SPACING_M: Final = 0.5  # edges are sampled this densely for the neighbour KD-tree
-# Up to this many (agent, edge) pairs, testing every pair beats the KD-tree. Measured (CPU time):
-# 20 agents x 112 edges 91 vs 134 us, 30 x 600: 0.9 vs 1.1 ms, 30 x 1500: 2.1 vs 2.3 ms,
-# 30 x 4000 edges over 60 m x 60 m: 5.4 vs 1.7 ms.
-BRUTE_FORCE_PAIRS: Final = 32768
+from crowd.edge_grid import EdgeGrid
+
+# Up to this many (agent, edge) pairs, testing every pair is as fast as the lookup grid
+# (crowd.edge_grid). Measured on ETH (174 edges, reach 4.6 m; all pairs vs grid): 24 agents
+# 161 vs 155 us, 48: 260 vs 199 us, 96: 511 vs 374 us, 192: 1011 vs 692 us.
+BRUTE_FORCE_PAIRS: Final = 8192
+GRID_REACH_STEP_M: Final = 0.5  # lookup grids are built for reaches rounded up to this step
 RVO_EPSILON: Final = 1e-5  # RVO2's RVO_EPSILON
 _MIN_EDGE_M: Final = 1e-6  # consecutive vertices closer than this are merged
 
@@ -58,6 +60,11 @@ class LineSet:
         bad = self.dx * (self.py - vy[self.rows]) - self.dy * (self.px - vx[self.rows]) > 0.0
         return np.bincount(self.rows[bad], minlength=n_rows) > 0
 
+    def subset(self, keep: np.ndarray) -> LineSet:
+        """The lines where the (Q,) bool ``keep`` is True (order kept)."""
+        ends = None if self.ends is None else self.ends[keep]
+        return LineSet(self.rows[keep], self.px[keep], self.py[keep], self.dx[keep], self.dy[keep], ends)
+
     def table(self) -> list[list[float]]:
         """All lines as Python rows ``[px, py, dx, dy(, ax, ay, bx, by)]`` for the scalar LP."""
         cols = [self.px, self.py, self.dx, self.dy]
@@ -76,8 +83,7 @@ class ObstacleSegments:
         convex: (V,) bool, vertex is convex (always for 2-vertex walls).
         next_idx: (V,) int64 index of the next vertex (edge ``i`` runs ``i -> next_idx[i]``).
         prev_idx: (V,) int64 index of the previous vertex.
-        sample_edge: (S,) int64 edge of each KD-tree sample.
-        tree: KD-tree over the (S, 2) edge samples, or None without obstacles.
+        grids: lookup grids built so far (:meth:`neighbours`), by reach in metres.
     """
 
     points: np.ndarray
@@ -85,8 +91,7 @@ class ObstacleSegments:
     convex: np.ndarray
     next_idx: np.ndarray
     prev_idx: np.ndarray
-    sample_edge: np.ndarray
-    tree: cKDTree | None
+    grids: dict[float, EdgeGrid] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def from_polygons(
@@ -108,7 +113,7 @@ class ObstacleSegments:
             chains.append(np.array([[xmin, ymin], [xmin, ymax], [xmax, ymax], [xmax, ymin]]))
         if not chains:
             none, idx = np.zeros((0, 2)), np.zeros(0, np.int64)
-            return cls(none, none, np.zeros(0, bool), idx, idx, idx, None)
+            return cls(none, none, np.zeros(0, bool), idx, idx)
         sizes = np.array([len(c) for c in chains])
         first = np.repeat(np.cumsum(sizes) - sizes, sizes)
         size = np.repeat(sizes, sizes)
@@ -118,8 +123,7 @@ class ObstacleSegments:
         convex = (size == 2) | (_left_of(pts[prv], pts, pts[nxt]) >= 0.0)
         edge = pts[nxt] - pts
         unit = edge / np.hypot(edge[:, 0], edge[:, 1])[:, None]
-        samples, sample_edge = _sample_edges(pts, pts[nxt])
-        return cls(pts, unit, convex, nxt, prv, sample_edge, cKDTree(samples))
+        return cls(pts, unit, convex, nxt, prv)
 
     def __len__(self) -> int:
         return len(self.points)
@@ -139,7 +143,7 @@ class ObstacleSegments:
             distance from the agent to the edge.
         """
         n_rows, n_edges = len(positions_m), len(self.points)
-        if self.tree is None or n_rows == 0:
+        if n_edges == 0 or n_rows == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64)
         if n_rows * n_edges <= BRUTE_FORCE_PAIRS:
             left, dist_sq = self._all_pairs(positions_m)
@@ -147,17 +151,20 @@ class ObstacleSegments:
             rows, edges = np.nonzero(keep)
             dist_sq = dist_sq[rows, edges]
         else:
-            hits = self.tree.query_ball_point(positions_m, ranges_m + 0.5 * SAMPLE_SPACING_M)
-            rows = np.repeat(np.arange(n_rows), [len(h) for h in hits])
-            edges = self.sample_edge[np.fromiter((s for h in hits for s in h), np.int64, len(rows))]
-            key = np.unique(rows * n_edges + edges)
-            rows, edges = key // n_edges, key % n_edges
+            rows, edges = self._grid(float(ranges_m.max())).candidates(positions_m)
             a, b, pos = self.points[edges], self.points[self.next_idx[edges]], positions_m[rows]
             dist_sq = _dist_sq_point_segment(a, b, pos)
             keep = (_left_of(a, b, pos) < 0.0) & (dist_sq < ranges_m[rows] ** 2)
             rows, edges, dist_sq = rows[keep], edges[keep], dist_sq[keep]
         order = np.lexsort((dist_sq, rows))
         return rows[order], edges[order]
+
+    def _grid(self, range_m: float) -> EdgeGrid:
+        """The lookup grid covering ``range_m`` (built once per rounded-up reach)."""
+        reach = math.ceil(range_m / GRID_REACH_STEP_M) * GRID_REACH_STEP_M
+        if reach not in self.grids:
+            self.grids[reach] = EdgeGrid.build(self.points, self.points[self.next_idx], reach)
+        return self.grids[reach]
 
     def _all_pairs(self, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(R, E) RVO2 ``leftOf(edge start, edge end, agent)`` and squared agent-edge distance."""
@@ -201,16 +208,6 @@ def _dist_sq_point_segment(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.nd
     return off_x * off_x + off_y * off_y
 
 
-def _sample_edges(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Points at most ``SAMPLE_SPACING_M`` apart along every edge (both ends included)."""
-    length = np.hypot(*(b - a).T)
-    counts = np.ceil(length / SAMPLE_SPACING_M).astype(np.int64) + 1
-    edge = np.repeat(np.arange(len(a)), counts)
-    first = np.cumsum(counts) - counts
-    frac = (np.arange(counts.sum()) - first[edge]) / (counts[edge] - 1)
-    return a[edge] + frac[:, None] * (b - a)[edge], edge
-
-
 def obstacle_lines(
     obstacles: ObstacleSegments, pos: np.ndarray, vel: np.ndarray, radii: np.ndarray,
     ranges_m: np.ndarray, time_horizon_obst_s: float,
@@ -238,6 +235,37 @@ def obstacle_lines(
     has &= np.isfinite(px) & np.isfinite(py) & np.isfinite(dx) & np.isfinite(dy)
     ends = inv_tau * np.concatenate([p1, p2], axis=1)
     return LineSet(rows[has], px[has], py[has], dx[has], dy[has], ends[has])
+
+
+def uncovered(lines: LineSet, margins: np.ndarray) -> np.ndarray:
+    """:func:`drop_covered` for every agent at once: (Q,) bool, the obstacle line is kept.
+
+    Every (earlier line q, line j) pair of one agent is tested in one array operation (the same
+    arithmetic as :func:`drop_covered`); only the lines some earlier line covers are then
+    resolved in order, since a covering line counts only if it was itself kept.
+
+    Args:
+        lines: obstacle lines with ``ends``, grouped by agent, nearest first.
+        margins: (R,) agent radius / obstacle time horizon per row, m/s.
+    """
+    q_all = len(lines.rows)
+    first = np.searchsorted(lines.rows, lines.rows)  # first line of each line's agent
+    earlier = np.arange(q_all) - first
+    j = np.repeat(np.arange(q_all), earlier)
+    q = first[j] + np.arange(len(j)) - np.repeat(np.cumsum(earlier) - earlier, earlier)
+    qx, qy, ex, ey, ends = lines.px[q], lines.py[q], lines.dx[q], lines.dy[q], lines.ends[j]
+    limit = margins[lines.rows[j]] - RVO_EPSILON
+    covers = ((ends[:, 0] - qx) * ey - (ends[:, 1] - qy) * ex >= limit) & (
+        (ends[:, 2] - qx) * ey - (ends[:, 3] - qy) * ex >= limit
+    )
+    keep = np.ones(q_all, bool)
+    if covers.any():
+        kept = [True] * q_all
+        for line, by in zip(j[covers].tolist(), q[covers].tolist()):  # ascending line, so ``by`` is final
+            if kept[by]:
+                kept[line] = False
+        keep = np.array(kept)
+    return keep
 
 
 def drop_covered(lines: Sequence[Sequence[float]], margin: float) -> list[tuple[float, float, float, float]]:

@@ -8,11 +8,15 @@ program (``linearProgram1/2``); when the constraints are infeasible (dense crowd
 obstacle constraints hard. Differences to RVO2: neighbours that are not reactive (replayed real
 pedestrians, a scripted robot) take no share of the avoidance, so the reactive agent takes all of
 it (``u`` instead of ``u / 2``); obstacle neighbours come from testing all (agent, edge) pairs or,
-for large maps, a KD-tree over points sampled along the edges, instead of RVO2's obstacle BSP tree
-(same neighbours, no edge splitting); preferred velocities get RVO2's symmetry-breaking noise.
+for many pairs, a lookup grid of the edges near each cell (:mod:`crowd.edge_grid`), instead of
+RVO2's obstacle BSP tree (same neighbours, no edge splitting); preferred velocities get RVO2's
+symmetry-breaking noise. Agents may be split into ``groups`` that ignore each other (independent
+crowds among the same obstacles, stepped in one call).
 
-For speed the constraints are built for all agents at once with numpy; only agents whose clipped
-preferred velocity violates a constraint run the (plain Python, scalar) linear program.
+For speed the constraints are built for all agents at once with numpy, and RVO2's "already
+covered" obstacle lines are dropped for all agents at once (:func:`crowd.obstacles.uncovered`);
+only agents whose clipped preferred velocity violates a remaining constraint run the (plain
+Python, scalar) linear program.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from crowd.obstacles import RVO_EPSILON, LineSet, ObstacleSegments, drop_covered, obstacle_lines
+from crowd.obstacles import RVO_EPSILON, LineSet, ObstacleSegments, obstacle_lines, uncovered
 from factory.errors import ConfigError
 
 LOG = logging.getLogger(__name__)
@@ -131,6 +135,7 @@ class OrcaSimulator:
         dt_s: float,
         reactive_mask: ArrayLike | None = None,
         radii_m: ArrayLike | None = None,
+        groups: ArrayLike | None = None,
     ) -> np.ndarray:
         """New velocities of all agents for one step of ``dt_s`` (positions are not changed).
 
@@ -143,6 +148,9 @@ class OrcaSimulator:
             reactive_mask: (N,) bool; ``False`` agents are seen by the others but not steered:
                 their returned velocity is their preferred velocity, unchanged. ``None`` = all.
             radii_m: (N,) or scalar agent radii, metres; ``None`` = ``params.radius_m``.
+            groups: (N,) int; agents of different groups ignore each other, as if each group
+                walked alone among the same static obstacles (independent crowds simulated in
+                one call). ``None`` = one group.
 
         Returns:
             (N, 2) float64 new velocities, m/s; a reactive agent's speed never exceeds its
@@ -162,7 +170,7 @@ class OrcaSimulator:
         rows = np.flatnonzero(reactive)
         if len(rows) == 0:
             return out
-        lines = _agent_lines(pos, vel, radii, reactive, rows, p, dt_s)
+        lines = _agent_lines(pos, vel, radii, reactive, rows, p, dt_s, groups)
         obst = obstacle_lines(
             self.obstacles, pos[rows], vel[rows], radii[rows],
             p.time_horizon_obst_s * vmax[rows] + radii[rows], p.time_horizon_obst_s,
@@ -188,18 +196,23 @@ def _per_agent(value: ArrayLike | None, default: float, n: int) -> np.ndarray:
 
 def _agent_lines(
     pos: np.ndarray, vel: np.ndarray, radii: np.ndarray, reactive: np.ndarray,
-    rows: np.ndarray, p: OrcaParams, dt_s: float,
+    rows: np.ndarray, p: OrcaParams, dt_s: float, groups: ArrayLike | None = None,
 ) -> LineSet:
     """ORCA lines induced by the neighbouring agents of each reactive agent (RVO2 Agent.cpp).
 
     Args:
         rows: (R,) indices of the reactive agents; the returned ``rows`` index into it.
+        groups: (N,) int group of each agent (only agents of one group are neighbours), or None.
     """
     n = len(pos)
     k = min(p.max_neighbors + 1, n)  # + 1: the agent finds itself
     if k <= 1:
         return LineSet.empty()
-    _, nbr = cKDTree(pos).query(pos[rows], k=k, distance_upper_bound=p.neighbor_dist_m)
+    points = pos
+    if groups is not None:  # a third coordinate puts every group out of the others' reach
+        group = np.broadcast_to(np.asarray(groups, np.int64), (n,))
+        points = np.column_stack([pos, group * (2.0 * p.neighbor_dist_m + 1.0)])
+    _, nbr = cKDTree(points).query(points[rows], k=k, distance_upper_bound=p.neighbor_dist_m)
     nbr = nbr.reshape(len(rows), k)
     row, col = np.nonzero((nbr < n) & (nbr != rows[:, None]))  # row-major: nearest first
     me, other = rows[row], nbr[row, col]
@@ -256,7 +269,7 @@ def _solve(
         agents, obst: agent and obstacle lines, rows indexing ``pref``.
         pref: (R, 2) preferred velocities, m/s.
         vmax: (R,) speed limits, m/s.
-        margin: (R,) radius / time_horizon_obst, m/s (for :func:`drop_covered`).
+        margin: (R,) radius / time_horizon_obst, m/s (for :func:`~crowd.obstacles.uncovered`).
 
     Returns:
         (R, 2) new velocities, m/s.
@@ -269,15 +282,21 @@ def _solve(
     # clipped preferred velocity proves that LP2 would return it unchanged.
     vx, vy = result[:, 0], result[:, 1]
     todo = agents.violated_rows(vx, vy, n) | obst.violated_rows(vx, vy, n)
+    if todo.any():  # drop the covered obstacle lines; the rest may still admit the velocity
+        obst = obst.subset(todo[obst.rows])
+        obst = obst.subset(uncovered(obst, margin))
+        agents = agents.subset(todo[agents.rows])
+        todo &= agents.violated_rows(vx, vy, n) | obst.violated_rows(vx, vy, n)
     if todo.any():
-        a_tab, o_tab = agents.table(), obst.table()
         rows = np.flatnonzero(todo)
-        a_lo, a_hi = np.searchsorted(agents.rows, rows), np.searchsorted(agents.rows, rows, "right")
-        o_lo, o_hi = np.searchsorted(obst.rows, rows), np.searchsorted(obst.rows, rows, "right")
-        for i, row in enumerate(rows.tolist()):
-            kept = drop_covered(o_tab[o_lo[i]:o_hi[i]], float(margin[row]))
-            lines = kept + [tuple(ln) for ln in a_tab[a_lo[i]:a_hi[i]]]
-            result[row] = _linear_program(lines, len(kept), float(vmax[row]), pref[row])
+        line_rows = np.concatenate([obst.rows, agents.rows])
+        order = np.lexsort((np.repeat([0, 1], [len(obst.rows), len(agents.rows)]), line_rows))  # obstacles first
+        table = np.column_stack([np.concatenate([getattr(obst, c), getattr(agents, c)]) for c in "px py dx dy".split()])
+        table = table[order].tolist()
+        lo, hi = np.searchsorted(line_rows[order], rows), np.searchsorted(line_rows[order], rows, "right")
+        n_obst = np.bincount(obst.rows, minlength=n)[rows]
+        for row, a, b, k in zip(rows.tolist(), lo.tolist(), hi.tolist(), n_obst.tolist()):
+            result[row] = _linear_program(table[a:b], k, float(vmax[row]), pref[row])
     speed = np.hypot(result[:, 0], result[:, 1])  # guard against round-off only
     over = speed > vmax
     result[over] *= (vmax[over] / speed[over])[:, None]

@@ -9,7 +9,7 @@ import pytest
 import shapely
 
 import crowd.obstacles as obstacles_module
-from crowd.obstacles import ObstacleSegments, drop_covered, obstacle_lines
+from crowd.obstacles import ObstacleSegments, drop_covered, obstacle_lines, uncovered
 from crowd.orca import (
     OrcaParams,
     OrcaSimulator,
@@ -335,7 +335,7 @@ def _minimax_violation(points: np.ndarray, dirs: np.ndarray, apothem: float, the
     return float(res.fun)
 
 
-def test_tree_and_all_pairs_obstacle_neighbours_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_lookup_grid_and_all_pairs_obstacle_neighbours_agree(monkeypatch: pytest.MonkeyPatch) -> None:
     rng = np.random.default_rng(0)
     polys = [WALL, BENCH, WALL[[0, 2]] + [3.0, -1.0], np.array([[-4, -3], [-2, -3], [-3, -2.0]])]
     segs = ObstacleSegments.from_polygons(polys, bounds_m=(-5, 5, -4, 4))
@@ -357,3 +357,46 @@ def test_bad_parameters_and_polygons_are_rejected() -> None:
         ObstacleSegments.from_polygons([WALL, np.zeros((3, 3))])
     with pytest.raises(ValueError, match="fewer than 2 distinct"):
         ObstacleSegments.from_polygons([np.array([[1.0, 1.0], [1.0, 1.0]])])
+
+
+def test_covered_lines_are_dropped_for_all_agents_at_once_as_one_by_one() -> None:
+    rng = np.random.default_rng(6)
+    polys = [WALL, BENCH, WALL[[0, 2]] + [3.0, -1.0], np.array([[-4, -3], [-2, -3], [-3, -2.0]])]
+    segs = ObstacleSegments.from_polygons(polys, bounds_m=(-5, 5, -4, 4))
+    n = 300
+    pos, vel = rng.uniform(-4.5, 4.5, (n, 2)), rng.normal(size=(n, 2))
+    margins = rng.uniform(0.05, 0.3, n)
+    lines = obstacle_lines(segs, pos, vel, np.full(n, RADIUS_M), np.full(n, 4.6), 2.0)
+    keep = uncovered(lines, margins)
+    table = lines.table()
+    dropped = 0
+    for row in range(n):
+        mine = np.flatnonzero(lines.rows == row)
+        expected = drop_covered([table[i] for i in mine], float(margins[row]))
+        assert [tuple(table[i][:4]) for i in mine[keep[mine]]] == expected
+        dropped += len(mine) - len(expected)
+    assert dropped > 20, "some lines are covered, so the check means something"
+
+
+def test_groups_ignore_each_other_and_share_the_obstacles() -> None:
+    params = OrcaParams(symmetry_noise_mps=0.0)
+    start = np.array([[-3.0, 0.05], [3.0, -0.05], [-2.0, 1.0]])
+    goal = np.array([[3.0, 0.0], [-3.0, 0.0], [4.0, 1.0]])
+    pos, vel = np.array(start), np.zeros_like(start)
+    # Group 1 holds a copy of agent 0 exactly where agent 1 is: no effect on either group.
+    both_pos = np.vstack([pos, pos[:1] + [6.0, -0.1]])
+    alone = OrcaSimulator(params, [BENCH])
+    grouped = OrcaSimulator(params, [BENCH])
+    deflected = 0
+    for _ in range(30):
+        pref = preferred_velocities(pos, goal, 1.3, DT_S)
+        v_alone = alone.step_velocities(pos, vel, pref, None, DT_S)
+        both_pref = np.vstack([pref, [[-1.3, 0.0]]])
+        v_both = grouped.step_velocities(both_pos, np.vstack([vel, [[0.0, 0.0]]]), both_pref, None, DT_S,
+                                         groups=[0, 0, 0, 1])  # fmt: skip
+        np.testing.assert_array_equal(v_both[:3], v_alone)
+        np.testing.assert_array_equal(v_both[3], [-1.3, 0.0])  # walks through group 0 undisturbed
+        deflected += np.hypot(*(v_alone - pref).T).max() > 0.1
+        pos, vel = pos + v_alone * DT_S, v_alone
+        both_pos = np.vstack([pos, both_pos[3:] + v_both[3:] * DT_S])
+    assert deflected > 10, "group 0 does avoid its own members"
