@@ -3,12 +3,19 @@
 The grid is conservative: a cell is free only if *every* point of its square keeps at least
 ``clearance_m`` from every obstacle and from the scene bounds. Consequently a straight segment
 that only crosses free cells keeps the clearance everywhere, so the smoothed path is exact, not
-merely "cell centres are clear". Diagonal moves between free cells are allowed (they touch the
-shared corner, which is clear). Free cells are grouped into 8-connected components once, so
-reachability is a lookup and an unreachable goal fails at once instead of after a full search.
+merely "cell centres are clear" (line of sight is one GEOS test of many segments against the
+union of the blocked cells, which also rejects a segment merely touching one). Diagonal moves
+between free cells are allowed (they touch the shared corner, which is clear). Free cells are
+grouped into 8-connected components once, so reachability is a lookup and an unreachable goal
+fails at once instead of after a full search.
 
 The shortest 8-connected path comes from scipy's Dijkstra (C) on a sparse graph of the grid
-built once: an A* in pure Python (heapq, octile heuristic) was 4-5x slower on the ETH map.
+built once: an A* in pure Python (heapq, octile heuristic) was 4-5x slower than a full Dijkstra
+on the ETH map. The search is bidirectional and bounded: an upper bound ``U`` of the path length
+comes from distances to a few landmark cells computed once (``d(s, k) + d(k, g)``), and a Dijkstra
+from each end stopped at ``U / 2`` plus one move reaches a common cell of a shortest path (the
+cell of the path where the distance from the start first reaches half the length) — the two
+balls cover a fraction of the cells one full search settles (1.3 instead of 2.7 ms on ETH).
 """
 
 from __future__ import annotations
@@ -37,6 +44,9 @@ _SQRT2: Final = math.sqrt(2.0)
 _EIGHT: Final = np.ones((3, 3), bool)  # 8-connectivity structure for ndimage.label
 # The 4 "forward" grid moves (d_row, d_col, length in cells); their reverses complete the 8.
 _MOVES: Final = ((0, 1, 1.0), (1, 0, 1.0), (1, 1, _SQRT2), (1, -1, _SQRT2))
+# Landmarks for the path-length bound: ~4 m apart on the ETH map (32 full searches at the first plan).
+LANDMARKS: Final = 32
+GOAL_DRAWS: Final = 8  # goal candidates drawn at once by sample_start_goal
 
 
 class PlanningError(FactoryError):
@@ -105,12 +115,17 @@ class GridPlanner:
                 f"within bounds {self.bounds_m}"
             )
         self._free_centres = self.cell_centre(*np.divmod(self._free_cells, self.shape[1]))
-        self._free_labels = self._labels.ravel()[self._free_cells]
+        by_label = np.argsort(self._labels.ravel()[self._free_cells], kind="stable")
+        sizes = np.bincount(self._labels.ravel()[self._free_cells], minlength=n_components + 1)
+        self._components = np.split(by_label, np.cumsum(sizes)[:-1])  # label -> indices of its free cells
         # For snapping a point that is not in a free cell to the nearest free cell.
         self._nearest_free = ndimage.distance_transform_edt(
             ~self.free, return_distances=False, return_indices=True
         )
         self._graph = _grid_graph(self.free)
+        self._landmark_dist: np.ndarray | None = None  # (K, H*W), on the first search
+        self._blocked: shapely.Geometry | None = None  # for visible_many, on the first test
+        self._origin_m, self._grid_cols_rows = np.array([xmin, ymin]), np.array([self.shape[1], self.shape[0]])
         LOG.debug("grid %s: %d free cells in %d components", self.shape, len(self._free_cells), n_components)
 
     def _rasterise(self, polygons: Sequence[ArrayLike]) -> np.ndarray:
@@ -162,25 +177,34 @@ class GridPlanner:
         return bool(labels[0] == labels[1])
 
     def visible(self, a_m: ArrayLike, b_m: ArrayLike) -> bool:
-        """The straight segment a-b crosses free cells only (so it keeps the clearance)."""
+        """The straight segment a-b touches free cells only (so it keeps the clearance)."""
+        a, b = np.asarray(a_m, float).reshape(1, 2), np.asarray(b_m, float).reshape(1, 2)
+        return bool(self.visible_many(a, b)[0])
+
+    def visible_many(self, a_m: np.ndarray, b_m: np.ndarray) -> np.ndarray:
+        """(M,) bool: segment ``a_m[i]``-``b_m[i]`` touches free cells only, for (M, 2) ends.
+
+        Both ends must lie on the grid (then so does the segment), and one GEOS test checks all
+        segments against the closed union of the blocked cells (built once): a segment that only
+        touches a blocked cell's border (at a corner, along a side) counts as blocked too.
+        """
+        if self._blocked is None:
+            self._blocked = self._blocked_shape()
+        ends = np.stack([np.asarray(a_m, float), np.asarray(b_m, float)], axis=1)  # (M, 2, 2)
+        cells = (ends - self._origin_m) / self.resolution_m  # as in cell_of: on the grid if in [0, shape)
+        on_grid = ((cells >= 0.0) & (cells < self._grid_cols_rows)).all(axis=(1, 2))
+        return on_grid & ~shapely.intersects(self._blocked, shapely.linestrings(ends))
+
+    def _blocked_shape(self) -> shapely.Geometry:
+        """Union of the blocked cells (merged into runs along rows), prepared."""
         res, (xmin, _, ymin, _) = self.resolution_m, self.bounds_m
-        u0, v0 = (a_m[0] - xmin) / res, (a_m[1] - ymin) / res
-        du, dv = (b_m[0] - xmin) / res - u0, (b_m[1] - ymin) / res - v0
-        cuts = [np.array([0.0, 1.0])]
-        for start, delta in ((u0, du), (v0, dv)):
-            if delta != 0.0:
-                low, high = sorted((start, start + delta))
-                cuts.append((np.arange(math.ceil(low), math.floor(high) + 1) - start) / delta)
-        t = np.unique(np.clip(np.concatenate(cuts), 0.0, 1.0))
-        mid = 0.5 * (t[:-1] + t[1:])[np.diff(t) > 1e-9]  # one parameter inside every crossed cell
-        if len(mid) == 0:
-            mid = np.array([0.0])
-        col = np.floor(u0 + mid * du).astype(np.int64)
-        row = np.floor(v0 + mid * dv).astype(np.int64)
-        h, w = self.shape
-        if (row < 0).any() or (row >= h).any() or (col < 0).any() or (col >= w).any():
-            return False
-        return bool(self.free[row, col].all())
+        edges = np.diff(np.pad(~self.free, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+        row, start = np.nonzero(edges == 1)  # runs of blocked cells, row-major: starts and ends pair up
+        _, stop = np.nonzero(edges == -1)
+        runs = shapely.box(xmin + start * res, ymin + row * res, xmin + stop * res, ymin + (row + 1) * res)
+        blocked = shapely.union_all(runs)
+        shapely.prepare(blocked)
+        return blocked
 
     # -- planning --------------------------------------------------------------------------
 
@@ -215,18 +239,27 @@ class GridPlanner:
         return np.stack(self._shortcut(points))
 
     def _shortest_cells(self, start: int, goal: int) -> list[int]:
-        """Flat indices of the cells of a shortest 8-connected path (scipy's C Dijkstra).
+        """Flat indices of the cells of a shortest 8-connected path (A* as scipy's C Dijkstra).
 
         A heapq A* in Python took 70 ms per plan on average on the 80k-cell ETH grid (up to
-        0.5 s around the buildings); this full single-source Dijkstra takes about 15 ms.
+        0.5 s around the buildings); a full single-source Dijkstra about 15 ms.
         """
-        _, parent = dijkstra(self._graph, indices=start, return_predecessors=True)
-        if parent[goal] < 0 and goal != start:
+        if self._landmark_dist is None:
+            self._landmark_dist = dijkstra(self._graph, indices=_landmarks(self._free_centres, self._free_cells))
+        bound = float((self._landmark_dist[:, start] + self._landmark_dist[:, goal]).min())
+        limit = 0.5 * bound + _SQRT2 * (1.0 + 1e-9) if np.isfinite(bound) else np.inf
+        from_start, parent_start = dijkstra(self._graph, indices=start, return_predecessors=True, limit=limit)
+        from_goal, parent_goal = dijkstra(self._graph, indices=goal, return_predecessors=True, limit=limit)
+        meet = int(np.argmin(from_start + from_goal))
+        if not np.isfinite(from_start[meet] + from_goal[meet]):
             raise PlanningError("no grid path although both cells are in one component")  # a bug
-        cells = [goal]
+        cells = [meet]
         while cells[-1] != start:
-            cells.append(int(parent[cells[-1]]))
-        return cells[::-1]
+            cells.append(int(parent_start[cells[-1]]))
+        cells.reverse()
+        while cells[-1] != goal:
+            cells.append(int(parent_goal[cells[-1]]))
+        return cells
 
     def _snap(self, point: np.ndarray, name: str, snap_m: float) -> tuple[int, int]:
         """(row, col) of the free cell holding ``point``, or of the nearest free cell."""
@@ -248,16 +281,25 @@ class GridPlanner:
 
         The farthest visible point is searched by doubling the jump, then bisecting (visibility
         along a path is not monotonic, so this is a cheap approximation of the linear scan).
+        The lines of sight are tested in batches (:meth:`visible_many`): every jump of the
+        doubling at once, then three levels of the bisection at once.
         """
+        pts = np.asarray(points, float)
         kept, i, n = [points[0]], 0, len(points)
         while i < n - 1:
-            lo, step = i + 1, 1  # consecutive points are always in sight of each other
-            while lo + step < n and self.visible(points[i], points[lo + step]):
-                lo, step = lo + step, 2 * step
-            hi = min(lo + step, n)  # not in sight (or past the end)
+            jumps = i + 2 ** np.arange(1, max(1, (n - 1 - i).bit_length()) + 1)
+            jumps = jumps[jumps < n]  # lo + step of the doubling while every jump is in sight
+            seen = self.visible_many(np.broadcast_to(pts[i], (len(jumps), 2)), pts[jumps]).tolist()
+            doubled = seen.index(False) if False in seen else len(seen)
+            lo = int(jumps[doubled - 1]) if doubled else i + 1  # consecutive points see each other
+            hi = min(lo + (lo - i), n)  # not in sight (or past the end)
             while hi - lo > 1:
-                mid = (lo + hi) // 2
-                lo, hi = (mid, hi) if self.visible(points[i], points[mid]) else (lo, mid)
+                probes = _bisection_probes(lo, hi, 3)
+                ends = pts[probes]
+                known = dict(zip(probes, self.visible_many(np.broadcast_to(pts[i], ends.shape), ends).tolist()))
+                while hi - lo > 1 and (lo + hi) // 2 in known:
+                    mid = (lo + hi) // 2
+                    lo, hi = (mid, hi) if known[mid] else (lo, mid)
             kept.append(points[lo])
             i = lo
         return kept
@@ -275,23 +317,49 @@ class GridPlanner:
         """A start and a goal in free space, at least ``min_distance_m`` apart, joined by a path.
 
         The start is uniform over free space; the goal is uniform over the free space of the
-        start's component that is far enough.
+        start's component that is far enough: the first far one of ``GOAL_DRAWS`` cells drawn
+        from the component (rejection sampling), or, if none is, one drawn from a list of all
+        the far cells.
 
         Raises:
             PlanningError: no such pair found in ``max_tries`` starts.
         """
+        near_m = min_distance_m + self.resolution_m  # + the jitter of the goal in its cell
         for _ in range(max_tries):
             start = self.sample_free_point(rng)
-            label = self._labels[self.cell_of(start)][0]
-            far = np.hypot(*(self._free_centres - start).T) >= min_distance_m + self.resolution_m  # > jitter
-            options = np.flatnonzero(far & (self._free_labels == label))
-            if len(options):
-                centre = self._free_centres[options[rng.integers(len(options))]]
-                return start, centre + rng.uniform(-0.5, 0.5, 2) * self.resolution_m
+            members = self._components[self._labels[self.cell_of(start)][0]]
+            draws = members[rng.integers(len(members), size=GOAL_DRAWS)]
+            far = np.hypot(*(self._free_centres[draws] - start).T) >= near_m
+            if far.any():
+                goal_cell = draws[np.argmax(far)]
+            else:  # little of the component is far enough: list it
+                options = members[np.hypot(*(self._free_centres[members] - start).T) >= near_m]
+                if not len(options):
+                    continue
+                goal_cell = options[rng.integers(len(options))]
+            return start, self._free_centres[goal_cell] + rng.uniform(-0.5, 0.5, 2) * self.resolution_m
         raise PlanningError(
             f"no start/goal pair {min_distance_m} m apart in one free region after {max_tries} tries "
             f"(bounds {self.bounds_m}, clearance {self.clearance_m} m)"
         )
+
+
+def _landmarks(centres: np.ndarray, cells: np.ndarray, count: int = LANDMARKS) -> np.ndarray:
+    """Flat indices of ``count`` free cells spread over free space (greedy farthest point)."""
+    chosen = [0]
+    gap = np.hypot(*(centres - centres[0]).T)
+    for _ in range(min(count, len(cells)) - 1):
+        chosen.append(int(np.argmax(gap)))
+        gap = np.minimum(gap, np.hypot(*(centres - centres[chosen[-1]]).T))
+    return cells[chosen]
+
+
+def _bisection_probes(lo: int, hi: int, depth: int) -> list[int]:
+    """The midpoints a bisection of (lo, hi) may test in its next ``depth`` steps."""
+    if depth == 0 or hi - lo <= 1:
+        return []
+    mid = (lo + hi) // 2
+    return [mid, *_bisection_probes(mid, hi, depth - 1), *_bisection_probes(lo, mid, depth - 1)]
 
 
 def _cells(extent_m: float, resolution_m: float) -> int:

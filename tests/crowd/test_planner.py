@@ -137,3 +137,53 @@ def test_path_follower_advances_through_reached_waypoints() -> None:
     assert follower.next_index((0.75, 0.1), 1) == 2
     assert follower.next_index((1.1, 0.0), 1) == 3, "several waypoints at once"
     assert follower.next_index((2.0, 1.0), 3) == 3, "the last waypoint stays the target"
+
+
+def exact_traversal_visible(planner: GridPlanner, a: np.ndarray, b: np.ndarray) -> bool:
+    """Reference line of sight: every cell the open segment passes through is free."""
+    res, (xmin, _, ymin, _) = planner.resolution_m, planner.bounds_m
+    u0, v0 = (a - [xmin, ymin]) / res
+    du, dv = (b - [xmin, ymin]) / res - [u0, v0]
+    cuts = [np.array([0.0, 1.0])]
+    for start, delta in ((u0, du), (v0, dv)):
+        if delta != 0.0:
+            low, high = sorted((start, start + delta))
+            cuts.append((np.arange(np.ceil(low), np.floor(high) + 1) - start) / delta)
+    t = np.unique(np.clip(np.concatenate(cuts), 0.0, 1.0))
+    mid = np.concatenate([[0.0], 0.5 * (t[:-1] + t[1:])[np.diff(t) > 1e-9]])
+    col, row = np.floor(u0 + mid * du).astype(int), np.floor(v0 + mid * dv).astype(int)
+    h, w = planner.shape
+    if (row < 0).any() or (row >= h).any() or (col < 0).any() or (col >= w).any():
+        return False
+    return bool(planner.free[row, col].all())
+
+
+def test_line_of_sight_never_crosses_a_blocked_cell_and_agrees_with_cell_traversal(planner: GridPlanner) -> None:
+    rng = np.random.default_rng(3)
+    a, b = rng.uniform(-5.5, 5.5, (4000, 2)), rng.uniform(-5.5, 5.5, (4000, 2))
+    b[:500] = a[:500] + rng.uniform(-0.3, 0.3, (500, 2))  # short ones, some inside one cell
+    b[500:520] = a[500:520]  # points
+    seen = planner.visible_many(a, b)
+    reference = np.array([exact_traversal_visible(planner, p, q) for p, q in zip(a, b)])
+    assert not (seen & ~reference).any(), "never more permissive than the exact traversal"
+    assert (seen == reference).mean() > 0.995 and seen.sum() > 500  # only grazing segments differ
+    assert [planner.visible(p, q) for p, q in zip(a[:50], b[:50])] == seen[:50].tolist()
+    lines = shapely.linestrings(np.stack([a[seen], b[seen]], axis=1))
+    assert shapely.distance(obstacle_union(), lines).min() >= CLEARANCE_M
+    assert inner_bounds(CLEARANCE_M).covers(shapely.union_all(lines))
+
+
+def test_bounded_bidirectional_search_finds_shortest_grid_paths(planner: GridPlanner) -> None:
+    from scipy.sparse.csgraph import dijkstra
+
+    rng, w = np.random.default_rng(5), planner.shape[1]
+    free = np.flatnonzero(planner.free.ravel())
+    for start, goal in rng.choice(free, (60, 2)):
+        if planner._labels.ravel()[start] != planner._labels.ravel()[goal]:
+            continue
+        cells = planner._shortest_cells(int(start), int(goal))
+        assert cells[0] == start and cells[-1] == goal and planner.free.ravel()[cells].all()
+        steps = np.abs(np.diff(np.array(np.divmod(cells, w)), axis=1))
+        assert steps.max() <= 1, "8-connected moves"
+        length = np.hypot(*steps).sum()
+        assert length == pytest.approx(dijkstra(planner._graph, indices=int(start))[goal], abs=1e-9)
