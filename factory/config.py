@@ -121,7 +121,7 @@ class SyntheticConfig:
     waypoint_reach_m: float = 0.5  # head for the next waypoint within this distance
     spawn_separation_m: float = 1.0  # a new start is at least this far from anyone present
     spawn_tries: int = 20  # start/goal draws per free slot and frame
-    lanes: int = 4  # crowds simulated side by side, laid end to end in time (speed only; 1 with replay)
+    lanes: int = 16  # at most this many crowds side by side, laid end to end in time (speed only; 1 with replay)
     replan_after_s: float = 2.0  # an agent that moved less than replan_progress_m in this long replans
     replan_progress_m: float = 0.5
     contact_tolerance_m: float = 0.005  # a step ending closer than 2 radius - this (and closer) is held

@@ -17,11 +17,12 @@ and everyone moves and is recorded. Everything random comes from the ``rng`` pas
 seeded noise, so the same inputs give the same tracks, bit for bit.
 
 **Lanes** (for speed): without replay the population is split into ``lanes`` independent crowds
-simulated side by side in one vectorised ORCA call — lane ``l`` lives in a copy of the scene
-shifted by ``l * spacing`` along x, farther apart than any ORCA interaction — and laid end to end
-in time afterwards (lane ``l + 1`` starts the frame after lane ``l``'s last agent ended). Each
-lane is exactly the one-lane model with its share of the trajectories; ORCA's per-call overhead
-is shared. Replays have one timeline, so with replay there is one lane.
+simulated side by side in one vectorised ORCA call — each lane is an ORCA group (agents of
+different lanes ignore each other; all share the one scene's static obstacles) — and laid end to
+end in time afterwards (lane ``l + 1`` starts the frame after lane ``l``'s last agent ended). Each
+lane is exactly the one-lane model with its share of the trajectories (at least ``LANE_CROWDS``
+times ``target_agents``, so a lane is more than one crowd's start and end); ORCA's per-call
+overhead is shared. Replays have one timeline, so with replay there is one lane.
 
 This module knows nothing of configs or scenes (:mod:`factory.synthetic` builds its inputs).
 """
@@ -36,6 +37,7 @@ from typing import Final
 
 import numpy as np
 import shapely
+from scipy.spatial import cKDTree
 
 from crowd import (
     GridPlanner,
@@ -50,25 +52,37 @@ from factory.synthetic_spec import GOAL, TIMEOUT, AgentRecord, PopulationSpec, R
 
 log = logging.getLogger(__name__)
 
-# Lanes are this much farther apart than the widest ORCA interaction, metres (any margin works).
-LANE_MARGIN_M: Final = 10.0
+LANE_APART_M: Final = 1e5  # lanes are this far apart along a third axis in KD-trees: never neighbours
+LANE_CROWDS: Final = 4  # fewer lanes than ``lanes`` if one would get fewer than 4 x target_agents agents
 
 
-def lane_obstacles(
-    polygons: Sequence[np.ndarray], bounds_m: Sequence[float], lanes: int, spacing_m: float
-) -> ObstacleSegments:
-    """Obstacle polygons and the bounds (as four two-sided walls) of every lane, shifted along x."""
+def scene_obstacles(polygons: Sequence[np.ndarray], bounds_m: Sequence[float]) -> ObstacleSegments:
+    """ORCA's static obstacles: the polygons and the bounds (as four two-sided walls)."""
     xmin, xmax, ymin, ymax = bounds_m
     corners = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]])
     walls = [corners[[i, (i + 1) % 4]] for i in range(4)]
-    shapes = [np.asarray(p, float) for p in polygons] + walls
-    return ObstacleSegments.from_polygons([p + [lane * spacing_m, 0.0] for lane in range(lanes) for p in shapes])
+    return ObstacleSegments.from_polygons([np.asarray(p, float) for p in polygons] + walls)
 
 
-def _gaps(a: np.ndarray, b: np.ndarray, others: np.ndarray) -> np.ndarray:
-    """(A, B + R) centre distances from ``a`` (A, 2) to ``b`` (B, 2) and to ``others`` (R, 2), metres."""
-    targets = np.vstack([b, others])
-    return np.hypot(a[:, None, 0] - targets[None, :, 0], a[:, None, 1] - targets[None, :, 1])
+def _gaps(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(A, B) centre distances from ``a`` (A, 2) to ``b`` (B, 2), metres."""
+    return np.hypot(a[:, None, 0] - b[None, :, 0], a[:, None, 1] - b[None, :, 1])
+
+
+def _close_pairs(tree: cKDTree, pos: np.ndarray, limit_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(i, j, gap): pairs of one lane (``tree`` over (x, y, lane * LANE_APART_M)) closer than the limit."""
+    pairs = tree.query_pairs(limit_m + 1e-9, output_type="ndarray")  # + 1e-9: the exact gap decides
+    i, j = pairs[:, 0], pairs[:, 1]
+    gap = np.hypot(*(pos[i] - pos[j]).T)
+    close = gap < limit_m
+    return i[close], j[close], gap[close]
+
+
+def _nearest_gap(tree: cKDTree, pos: np.ndarray) -> float:
+    """Smallest centre distance between two agents of one lane (inf if none has a lane mate)."""
+    _, idx = tree.query(tree.data, k=2, distance_upper_bound=0.5 * LANE_APART_M)
+    mate = idx[:, 1] < len(pos)
+    return float(np.hypot(*(pos[mate] - pos[idx[mate, 1]]).T).min(initial=np.inf))
 
 
 def body_blocked(polygons: Sequence[np.ndarray], radius_m: float) -> shapely.Geometry:
@@ -153,12 +167,9 @@ class CrowdSimulation:
         self.replayed = replayed if replayed is not None and len(replayed.frames) else None
         self.first_frame = self.replayed.first_frame if self.replayed else first_frame
         self.last_spawn_frame = self.replayed.last_frame if self.replayed else None
-        self.lanes = 1 if self.replayed else min(spec.lanes, spec.trajectories)
-        xmin, xmax = planner.bounds_m[:2]
-        reach_m = max(params.neighbor_dist_m, params.time_horizon_obst_s * spec.max_speed_mps + params.radius_m)
-        self.spacing_m = (xmax - xmin) + reach_m + LANE_MARGIN_M
-        self.orca = OrcaSimulator(params, lane_obstacles(obstacles, planner.bounds_m, self.lanes, self.spacing_m),
-                                  seed=noise_seed)
+        full_lanes = spec.trajectories // (LANE_CROWDS * spec.target_agents)
+        self.lanes = 1 if self.replayed else max(1, min(spec.lanes, full_lanes))
+        self.orca = OrcaSimulator(params, scene_obstacles(obstacles, planner.bounds_m), seed=noise_seed)
         self._body_blocked = body_blocked(obstacles, params.radius_m)
         quota = np.full(self.lanes, spec.trajectories // self.lanes)
         quota[: spec.trajectories % self.lanes] += 1
@@ -197,12 +208,6 @@ class CrowdSimulation:
         if self.replayed is None:
             return np.zeros((0, 2)), np.zeros((0, 2))
         return self.replayed.at(frame)
-
-    def _shifted(self, pos: np.ndarray, lane: np.ndarray) -> np.ndarray:
-        """(N, 2) lane-local positions -> ORCA positions (lane ``l`` shifted by ``l * spacing``)."""
-        if self.lanes == 1:
-            return pos
-        return pos + np.column_stack([lane * self.spacing_m, np.zeros(len(lane))])
 
     def _spawn(self, frame: int) -> None:
         """Fill each lane's free slots with agents whose start keeps ``spawn_separation_m`` from everyone."""
@@ -266,8 +271,9 @@ class CrowdSimulation:
         n, r = len(active), len(real_pos)
         started = time.perf_counter()
         vel = self.orca.step_velocities(
-            np.vstack([self._shifted(active.pos, active.lane), real_pos]), np.vstack([active.vel, real_vel]),
-            np.vstack([pref, real_vel]), self.spec.max_speed_mps, step_s, reactive_mask=np.arange(n + r) < n,
+            np.vstack([active.pos, real_pos]), np.vstack([active.vel, real_vel]), np.vstack([pref, real_vel]),
+            self.spec.max_speed_mps, step_s, reactive_mask=np.arange(n + r) < n,
+            groups=np.concatenate([active.lane, np.zeros(r, np.int64)]) if self.lanes > 1 else None,
         )[:n]
         self.summary.orca_s += time.perf_counter() - started
         self.summary.orca_steps += 1
@@ -295,26 +301,30 @@ class CrowdSimulation:
         and note the smallest distances at ``next_frame``."""
         active, spec = self._active, self.spec
         limit = 2.0 * spec.radius_m - spec.contact_tolerance_m
-        now = self._shifted(active.pos, active.lane)
+        now = active.pos
         others = self._replayed_at(next_frame)[0]  # where the replayed pedestrians will be
         n, vel = len(now), vel.copy()
         while True:  # each round holds at least one more agent, or stops
             new = now + vel * spec.dt_s
-            gap_new = _gaps(new, new, others)
-            np.fill_diagonal(gap_new[:, :n], np.inf)
-            close = gap_new < limit
-            if not close.any():
+            tree = cKDTree(np.column_stack([new, active.lane * LANE_APART_M]))
+            i, j, gap = _close_pairs(tree, new, limit)
+            to_others = _gaps(new, others)
+            close_others = to_others < limit
+            if not len(i) and not close_others.any():
                 break
-            bad = (close & (gap_new < _gaps(now, new, others))).any(axis=1) & (vel != 0).any(axis=1)
+            bad = (close_others & (to_others < _gaps(now, others))).any(axis=1)
+            bad[i[gap < np.hypot(*(now[i] - new[j]).T)]] = True  # i's own step brought it there
+            bad[j[gap < np.hypot(*(now[j] - new[i]).T)]] = True
+            bad &= (vel != 0).any(axis=1)
             if not bad.any():
                 break
             vel[bad] = 0.0
             self.summary.held += int(bad.sum())
-        summary = self.summary  # lanes are farther apart than any neighbour: no cross-lane pairs here
+        summary = self.summary
         if n >= 2:
-            summary.min_agent_distance_m = min(summary.min_agent_distance_m, float(gap_new[:, :n].min()))
+            summary.min_agent_distance_m = min(summary.min_agent_distance_m, _nearest_gap(tree, new))
         if len(others):
-            summary.min_replayed_distance_m = min(summary.min_replayed_distance_m, float(gap_new[:, n:].min()))
+            summary.min_replayed_distance_m = min(summary.min_replayed_distance_m, float(to_others.min()))
         return vel
 
     def _record(self, frame: int) -> None:

@@ -58,7 +58,8 @@ class PopulationSpec:
         max_speed_mps: ORCA speed limit of every agent, m/s.
         speeds: preferred-speed distribution.
         dt_s: frame length, seconds.
-        lanes: independent crowds simulated side by side and laid end to end in time (speed).
+        lanes: at most this many independent crowds simulated side by side and laid end to end in
+            time (speed; see :mod:`factory.synthetic_sim` for how many are used).
         replan_after_s: an agent that moved less than ``replan_progress_m`` in this long gets a new
             global path from where it is (pushed off its path behind an obstacle, say).
         replan_progress_m: see ``replan_after_s``, metres.

@@ -15,7 +15,7 @@ planner_resolution_m: 0.2
 waypoint_reach_m: 0.5
 spawn_separation_m: 1.0
 spawn_tries: 20
-lanes: 4
+lanes: 16
 replan_after_s: 2.0
 replan_progress_m: 0.5
 contact_tolerance_m: 0.005

@@ -55,7 +55,7 @@ def scenes() -> dict[str, Scene]:
 
 @pytest.fixture(scope="module")
 def simulated(scenes):
-    """(cfg, records, summary) of 150 agents per scene (default config, 4 lanes)."""
+    """(cfg, records, summary) of 150 agents per scene (default config: 3 lanes of 4 x 12 agents or more)."""
     out = {}
     for name, scene in scenes.items():
         cfg = config(name, "synthetic.trajectories=150")
