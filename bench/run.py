@@ -3,6 +3,7 @@
     python -m bench.run                               # hotel, crowd, scaling + pending entries
     python -m bench.run --only hotel crowd --hotel-units 12
     python -m bench.run --only full                   # full Hotel + ETH runs (minutes)
+    python -m bench.run --only synthetic              # 3,000 synthetic agents simulated on eth and hotel
     python -m bench.run --quick --out /tmp/b.md       # tiny sizes, a few seconds (smoke test)
 """
 
@@ -21,7 +22,7 @@ from bench.report import Section, write_sections
 from factory.config import REPO_ROOT
 
 log = logging.getLogger("bench.run")
-DEFAULT = ("hotel", "crowd", "scaling", "loader", "train", "evaluate")
+DEFAULT = ("hotel", "crowd", "scaling", "synthetic", "loader", "train", "evaluate")
 CHOICES = (*DEFAULT, "full")
 QUICK_CAMERA = ("camera.width_px=64", "camera.height_px=48")
 
@@ -35,6 +36,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument("--crowd-frames", type=int, default=60, help="frames of the dense crowd (10 Hz)")
     parser.add_argument("--crowd-side", type=float, default=14.0, help="side of the crowd's square, metres")
     parser.add_argument("--scaling-pedestrians", type=int, default=64, help="Hotel pedestrians of the scaling slice")
+    parser.add_argument("--synthetic-trajectories", type=int, default=3000, help="synthetic agents per scene")
+    parser.add_argument("--synthetic-scenes", nargs="+", default=["eth", "hotel"], help="scenes of the synthetic run")
     parser.add_argument("--full-scenes", nargs="+", default=["hotel", "eth"], help="scenes of the full runs")
     parser.add_argument("--workers", type=int, default=2, help="workers of the full runs")
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "BENCHMARKS.md", help="markdown file to update")
@@ -44,13 +47,14 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 def benchmarks(args: argparse.Namespace) -> dict[str, Callable[[], Section]]:
     """Name -> function() -> Section, sized by the arguments."""
-    from bench import render, scaling, workloads
+    from bench import render, scaling, synthetic, workloads
 
     camera = list(QUICK_CAMERA) if args.quick else []
     hotel_units = 1 if args.quick else args.hotel_units
     agents, frames, viewers = (12, 4, 8) if args.quick else (args.crowd_agents, args.crowd_frames, 16)
     side = 6.0 if args.quick else args.crowd_side
     peds = 4 if args.quick else args.scaling_pedestrians
+    trajectories = 20 if args.quick else args.synthetic_trajectories
     slice_overrides = ["+scene=hotel", f"select.max_pedestrians={peds}", *camera] + (["unit_size=2"] if args.quick else [])
 
     def hotel() -> Section:
@@ -65,6 +69,7 @@ def benchmarks(args: argparse.Namespace) -> dict[str, Callable[[], Section]]:
         "hotel": hotel,
         "crowd": crowd,
         "scaling": lambda: scaling.scaling_section(slice_overrides),
+        "synthetic": lambda: synthetic.synthetic_section(args.synthetic_scenes, trajectories),
         "full": lambda: scaling.full_section(args.full_scenes, args.workers, camera),
     }
     for entry in pending.ENTRIES:

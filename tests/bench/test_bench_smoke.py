@@ -36,3 +36,14 @@ def test_sections_are_replaced_in_place(tmp_path: Path) -> None:
     text = out.read_text()
     assert "third body" in text and "first body" not in text and "second body" in text
     assert text.index("bench:a") < text.index("bench:b")
+
+
+def test_quick_synthetic_simulation_reports_both_scenes_and_the_quality_bar(tmp_path: Path) -> None:
+    out = tmp_path / "BENCHMARKS.md"
+    assert main(["--quick", "--only", "synthetic", "--out", str(out)]) == 0
+    section = re.search(r"<!-- bench:synthetic -->(.*?)<!-- /bench:synthetic -->", out.read_text(), re.S).group(1)
+    rows = {line.split("|")[1].strip(): line.split("|")[2:-1] for line in section.splitlines()
+            if line.startswith("| ") and not line.startswith("| scene")}  # fmt: skip
+    assert set(rows) == {"eth", "hotel", "total"}
+    assert int(rows["total"][0]) == 40 and float(rows["total"][4]) > 0  # trajectories, CPU s
+    assert "Quality bar" in section and "met." in section
