@@ -86,5 +86,5 @@ def _row(label: str, runs: Sequence[SceneRun]) -> list[object]:
     closest = [r.stats.min_pair_distance_m for r in runs if r.stats.min_pair_distance_m is not None]
     return [label, sum(x.agents for x in s), sum(x.frames for x in s), sum(x.agent_frames for x in s),
             sum(r.cpu_s for r in runs), sum(r.wall_s for r in runs), sum(x.plan_s for x in s),
-            sum(x.orca_s for x in s), 100.0 * goals / max(1, sum(x.agents for x in s)),
+            sum(x.orca_s for x in s), f"{100.0 * goals / max(1, sum(x.agents for x in s)):.2f}",
             sum(r.stats.inside_obstacle_frames for r in runs), f"{min(closest, default=float('nan')):.4f}"]  # fmt: skip
