@@ -10,6 +10,7 @@ naming the key.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Final, Optional
 
 from hydra.core.config_store import ConfigStore
@@ -145,13 +146,36 @@ def _check(ok: bool, key: str, problem: str) -> None:
 
 
 def checkpoints(cfg: Any) -> list[str]:
-    """``checkpoint`` as a list of paths (empty when unset)."""
+    """``checkpoint`` as a list of checkpoint files (empty when unset).
+
+    A directory stands for the policy checkpoints under it: a training run dir's
+    ``checkpoints/policy.pt``, or every ``*/checkpoints/policy.pt`` of a multirun sweep dir (sorted by
+    job dir), so ``checkpoint=multirun/train/<time>`` evaluates a whole ablation sweep (its job dirs'
+    names, e.g. ``experiment=noAux``, would otherwise need quoting inside a Hydra list).
+
+    Raises:
+        ConfigError: a directory holds no policy checkpoint.
+    """
     value = cfg.checkpoint
     if value is None:
         return []
-    if isinstance(value, str):
-        return [value]
-    return [str(v) for v in value]
+    paths = [value] if isinstance(value, str) else [str(v) for v in value]
+    return [found for path in paths for found in _expand_checkpoint_dir(path)]
+
+
+def _expand_checkpoint_dir(path: str) -> list[str]:
+    root = Path(path).expanduser()
+    if not root.is_dir():
+        return [path]
+    from train.checkpoint import POLICY_NAME  # torch: only when a directory is given
+    from train.setup import CHECKPOINT_DIR
+
+    own = root / CHECKPOINT_DIR / POLICY_NAME
+    found = [own] if own.is_file() else sorted(root.glob(f"*/{CHECKPOINT_DIR}/{POLICY_NAME}"))
+    if not found:
+        raise ConfigError("checkpoint", f"{path} is a directory without {CHECKPOINT_DIR}/{POLICY_NAME} or "
+                                        f"*/{CHECKPOINT_DIR}/{POLICY_NAME} (a training run or multirun dir)")
+    return [str(p) for p in found]
 
 
 def validate_evaluate_config(cfg: Any) -> None:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from evaluate.config import checkpoints
 from evaluate.evaluation import policy_entries, run_evaluation
 from factory.errors import ConfigError, InputFileError
 
@@ -84,6 +85,21 @@ def test_deepsocnav_checkpoints_make_an_ablation_table(tmp_path) -> None:
     for label in ("deepsocnav[full]", "deepsocnav[noAux]"):
         record = next(r for r in result.records if r.policy == label)
         assert len(record.positions_m) > 1 and record.end in ("timeout", "arrived", "passed")
+
+
+def test_a_multirun_dir_stands_for_its_policy_checkpoints(evaluate_cfg, tmp_path) -> None:
+    sweep = tmp_path / "multirun"
+    for job in ("experiment=noAux", "experiment=full"):
+        (sweep / job / "checkpoints").mkdir(parents=True)
+        (sweep / job / "checkpoints" / "policy.pt").write_bytes(b"")  # only found here, never loaded
+    (sweep / ".hydra").mkdir()
+    cfg = evaluate_cfg("policies=[deepsocnav]", f"checkpoint={sweep}")
+    assert checkpoints(cfg) == [str(sweep / j / "checkpoints" / "policy.pt") for j in ("experiment=full", "experiment=noAux")]
+    run_dir = sweep / "experiment=full"
+    assert checkpoints(evaluate_cfg(f"checkpoint=['{run_dir}','{sweep / 'x.pt'}']")) == [
+        str(run_dir / "checkpoints" / "policy.pt"), str(sweep / "x.pt")]
+    with pytest.raises(ConfigError, match="checkpoint.*without checkpoints/policy.pt"):
+        checkpoints(evaluate_cfg(f"checkpoint={sweep / '.hydra'}"))
 
 
 def test_two_workers_give_the_same_numbers(tmp_path) -> None:
