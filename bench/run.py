@@ -35,7 +35,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument("--crowd-agents", type=int, default=180, help="walkers in the dense crowd")
     parser.add_argument("--crowd-frames", type=int, default=60, help="frames of the dense crowd (10 Hz)")
     parser.add_argument("--crowd-side", type=float, default=14.0, help="side of the crowd's square, metres")
-    parser.add_argument("--scaling-pedestrians", type=int, default=64, help="Hotel pedestrians of the scaling slice")
+    parser.add_argument("--scaling-pedestrians", type=int, default=None,
+                        help="Hotel pedestrians of the scaling slice (default: all of them, the README's main run)")
     parser.add_argument("--synthetic-trajectories", type=int, default=3000, help="synthetic agents per scene")
     parser.add_argument("--synthetic-scenes", nargs="+", default=["eth", "hotel"], help="scenes of the synthetic run")
     parser.add_argument("--full-scenes", nargs="+", default=["hotel", "eth"], help="scenes of the full runs")
@@ -55,7 +56,8 @@ def benchmarks(args: argparse.Namespace) -> dict[str, Callable[[], Section]]:
     side = 6.0 if args.quick else args.crowd_side
     peds = 4 if args.quick else args.scaling_pedestrians
     trajectories = 20 if args.quick else args.synthetic_trajectories
-    slice_overrides = ["+scene=hotel", f"select.max_pedestrians={peds}", *camera] + (["unit_size=2"] if args.quick else [])
+    select = [] if peds is None else [f"select.max_pedestrians={peds}"]
+    slice_overrides = ["+scene=hotel", *select, *camera] + (["unit_size=2"] if args.quick else [])
 
     def hotel() -> Section:
         work = workloads.scene_replay("hotel", hotel_units, camera, shortest=args.quick)
