@@ -13,11 +13,11 @@ from pathlib import Path
 from typing import Final
 
 import numpy as np
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf
 
 from factory.camera import CameraSpec
-from factory.config import CONF_DIR, register_configs, resolve_data_root
+from factory import config as factory_config
+from factory.config import register_configs, resolve_data_root
 from factory.map_urdf import build_map_urdf, ground_plane_urdf
 from factory.obstacles import ObstacleMap
 from factory.population import PosedTrack, max_concurrent, pose_track
@@ -52,8 +52,7 @@ class Workload:
 def compose_config(overrides: Sequence[str]) -> DictConfig:
     """The real ``conf/factory.yaml`` with command-line style overrides."""
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose("factory", overrides=list(overrides))
+    return factory_config.compose_config("factory", overrides)
 
 
 def world_spec(cfg: DictConfig, name: str, map_urdf: Path, ground_urdf: Path, population: Sequence[PosedTrack]) -> WorldSpec:

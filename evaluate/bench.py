@@ -11,11 +11,9 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-
 from evaluate.config import register_configs
 from evaluate.evaluation import run_evaluation
-from factory.config import CONF_DIR
+from factory.config import compose_config
 
 POLICIES = ("gt", "cv", "orca", "sfm")
 
@@ -25,11 +23,10 @@ def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:
     episodes = 2 if quick else 12
     camera = ["camera.width_px=64", "camera.height_px=48"] if quick else []
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("evaluate", overrides=[
-            f"policies=[{','.join(POLICIES)}]", "episodes.scenes=[hotel]", f"episodes.max_episodes={episodes}",
-            "report.videos=0", "progress=false", "workers=1", *camera,
-        ])
+    cfg = compose_config("evaluate", [
+        f"policies=[{','.join(POLICIES)}]", "episodes.scenes=[hotel]", f"episodes.max_episodes={episodes}",
+        "report.videos=0", "progress=false", "workers=1", *camera,
+    ])
     with tempfile.TemporaryDirectory(prefix="bench-evaluate-") as tmp:
         result = run_evaluation(cfg, Path(tmp) / "report")
     rows = []

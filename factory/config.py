@@ -11,10 +11,11 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any, Final, Optional
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, DictConfig
 
 from factory.config_executor import EXECUTOR_KEYS, RayConfig, validate_executor_config
 from factory.errors import ConfigError
@@ -176,6 +177,16 @@ class FactoryConfig:
 EXECUTION_KEYS: Final = (
     "workers", "out_dir", "staging_dir", "overwrite", "progress", "preview", "data_root", *EXECUTOR_KEYS
 )
+
+
+def compose_config(config_name: str, overrides: Sequence[str] = ()) -> DictConfig:
+    """``conf/<config_name>.yaml`` composed with command-line style overrides, outside ``@hydra.main``
+    (benchmarks, ``factory.stats``, the trainer's and evaluator's bench hooks). The caller registers its
+    schemas first (this module's, ``train.config``'s or ``evaluate.config``'s ``register_configs``)."""
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
+        return compose(config_name, overrides=list(overrides))
 
 
 def register_configs() -> None:

@@ -293,13 +293,10 @@ def load_biwi(scene_name: str) -> TrajectorySet:
     Raises:
         FactoryError: the scene's raw files are missing or malformed.
     """
-    from hydra import compose, initialize_config_dir
-
-    from factory.config import CONF_DIR, register_configs
+    from factory.config import compose_config, register_configs
 
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        cfg = compose("factory", overrides=[f"+scene={scene_name}"])
+    cfg = compose_config("factory", [f"+scene={scene_name}"])
     data_root = resolve_data_root(cfg.data_root)
     tracks = load_scene_tracks(cfg.scene, data_root)
     grid = [g for g in (resample(t, cfg.rate_hz) for t in tracks.tracks) if g is not None]

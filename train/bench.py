@@ -25,10 +25,9 @@ from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 import torch  # noqa: E402
-from hydra import compose, initialize_config_dir  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from factory.config import CONF_DIR  # noqa: E402
+from factory.config import compose_config  # noqa: E402
 from train.config import register_configs, validate_train_config  # noqa: E402
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch  # noqa: E402
 from train.distributed import DistInfo, set_threads  # noqa: E402
@@ -42,8 +41,7 @@ log = logging.getLogger("train.bench")
 def compose_train(overrides: list[str]) -> DictConfig:
     """The real ``conf/train.yaml`` with command-line style overrides."""
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose("train", overrides=overrides)
+    return compose_config("train", overrides)
 
 
 def loader_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
@@ -111,9 +109,8 @@ def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:
     camera = ["camera.width_px=64", "camera.height_px=48"] if quick else []
     register_factory_configs()
     with tempfile.TemporaryDirectory(prefix="bench-train-") as tmp:
-        with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-            factory_cfg = compose("factory", overrides=["+scene=hotel", f"select.max_pedestrians={peds}", *camera,
-                                                         f"out_dir={Path(tmp) / 'hotel-real'}", "progress=false"])
+        factory_cfg = compose_config("factory", ["+scene=hotel", f"select.max_pedestrians={peds}", *camera,
+                                                 f"out_dir={Path(tmp) / 'hotel-real'}", "progress=false"])
         report = run_factory(factory_cfg)
         size = ["data.input_width_px=null", "data.input_height_px=null"] if quick else []
         cfg = compose_train([f"data.root={tmp}", "stages.finetune.datasets=[hotel-real]", "stages.pretrain.enabled=false",
