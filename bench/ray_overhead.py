@@ -50,7 +50,7 @@ class Run:
 
     @property
     def fps(self) -> float:
-        return self.report.rendered_frames / self.report.wall_s
+        return self.report.frames_per_s
 
 
 def dataset_digest(out_dir: Path) -> str:

@@ -43,7 +43,7 @@ class Run:
 
     @property
     def fps(self) -> float:
-        return self.report.rendered_frames / self.report.wall_s
+        return self.report.frames_per_s
 
     @property
     def per_core_fps(self) -> float:

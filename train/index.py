@@ -88,16 +88,17 @@ def in_fraction(key: str, fraction: float) -> bool:
     return fraction >= 1.0 or unit_hash(f"subset:{key}") < fraction
 
 
-def _subset_rank(ref: TrajectoryRef) -> float:
-    return unit_hash(f"subset:{ref.key}")
+def _lowest_subset_hashes(refs: Sequence[TrajectoryRef], count: int) -> list[TrajectoryRef]:
+    """The ``count`` trajectories of lowest subset hash (the hash of :func:`in_fraction`), in stored order."""
+    keep = {r.key for r in sorted(refs, key=lambda r: unit_hash(f"subset:{r.key}"))[:count]}
+    return [r for r in refs if r.key in keep]
 
 
 def budgeted(refs: Sequence[TrajectoryRef], max_trajectories: Optional[int]) -> list[TrajectoryRef]:
     """The ``max_trajectories`` trajectories of lowest subset hash (all when ``None``), in stored order."""
     if max_trajectories is None or max_trajectories >= len(refs):
         return list(refs)
-    keep = {r.key for r in sorted(refs, key=_subset_rank)[:max_trajectories]}
-    return [r for r in refs if r.key in keep]
+    return _lowest_subset_hashes(refs, max_trajectories)
 
 
 def fraction_of(refs: Sequence[TrajectoryRef], fraction: float, budget: bool) -> list[TrajectoryRef]:
@@ -111,8 +112,7 @@ def fraction_of(refs: Sequence[TrajectoryRef], fraction: float, budget: bool) ->
         return list(refs)
     if not budget:
         return [r for r in refs if in_fraction(r.key, fraction)]
-    keep = {r.key for r in sorted(refs, key=_subset_rank)[:round(fraction * len(refs))]}
-    return [r for r in refs if r.key in keep]
+    return _lowest_subset_hashes(refs, round(fraction * len(refs)))
 
 
 def _meta_ref(key: str, meta: dict[str, Any], url: str) -> TrajectoryRef:
@@ -214,11 +214,12 @@ def stage_data(stage_name: str, stage: Any, data_cfg: Any) -> StageData:
         seen.add(ref.key)
     cap = getattr(stage, "max_trajectories", None)
     pool = budgeted(refs, cap)
+    capped = len(pool) < len(refs)
     val = tuple(r for r in pool if is_validation(r.key, data_cfg.val_fraction))
     val_keys = {r.key for r in val}
     rest = [r for r in pool if r.key not in val_keys]
-    train = tuple(fraction_of(rest, stage.fraction, budget=cap is not None and cap < len(refs)))
-    if cap is not None and cap < len(refs):
+    train = tuple(fraction_of(rest, stage.fraction, budget=capped))
+    if capped:
         log.info("%s: budget of %d of %d trajectories (stages.%s.max_trajectories)", stage_name, cap, len(refs),
                  stage_name)
     return StageData(train=train, val=val, everything=tuple(refs), manifests=manifests, missing=missing)
