@@ -8,10 +8,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
-from factory.config import CONF_DIR, register_configs, resolve_data_root
+from factory.config import compose_config, register_configs, resolve_data_root
 
 
 @pytest.fixture(scope="session")
@@ -23,8 +22,7 @@ def data_root() -> Path:
 @functools.lru_cache(maxsize=None)
 def _composed_scene(name: str) -> DictConfig:
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose("factory", overrides=[f"+scene={name}"]).scene
+    return compose_config("factory", [f"+scene={name}"]).scene
 
 
 @pytest.fixture(scope="session")

@@ -6,12 +6,11 @@ from collections.abc import Sequence
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
 from evaluate.config import register_configs
 from evaluate.episodes import EpisodeRules, EpisodeSpec, build_episodes
-from factory.config import CONF_DIR, HumansConfig
+from factory.config import HumansConfig, compose_config
 from factory.population import PosedTrack, pose_track
 from factory.tracks import Track
 
@@ -22,8 +21,7 @@ RATE_HZ = 10.0
 def compose_evaluate(overrides: Sequence[str]) -> DictConfig:
     """The real ``conf/evaluate.yaml`` with command-line style overrides."""
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose("evaluate", overrides=list(overrides))
+    return compose_config("evaluate", overrides)
 
 
 @pytest.fixture

@@ -6,10 +6,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from factory.config import CONF_DIR, register_configs
+from factory.config import compose_config, register_configs
 
 TINY_CAMERA = ["camera.width_px=64", "camera.height_px=48"]
 
@@ -17,8 +16,7 @@ TINY_CAMERA = ["camera.width_px=64", "camera.height_px=48"]
 def compose_factory(overrides: Sequence[str]) -> DictConfig:
     """The real ``conf/factory.yaml`` with overrides (as on the command line)."""
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose("factory", overrides=list(overrides))
+    return compose_config("factory", overrides)
 
 
 @pytest.fixture

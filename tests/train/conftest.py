@@ -16,10 +16,9 @@ from typing import Any, Final
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
-from factory.config import CONF_DIR
+from factory.config import compose_config
 from factory.manifest import MANIFEST_NAME, build_manifest, manifest_bytes
 from factory.samples import SCHEMA_VERSION, encode_sample, sample_key
 from factory.shards import ShardFile, sha256_file, write_atomic
@@ -129,8 +128,7 @@ def one_thread():
 def compose_train(overrides: Sequence[str]) -> DictConfig:
     """The real ``conf/train.yaml`` with overrides (as on the command line)."""
     register_configs()
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose("train", overrides=list(overrides))
+    return compose_config("train", overrides)
 
 
 @pytest.fixture
