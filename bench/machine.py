@@ -9,7 +9,7 @@ import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
-from factory.config import REPO_ROOT
+from common.paths import REPO_ROOT
 
 
 @dataclass(frozen=True)

@@ -26,13 +26,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
-import factory.pipeline
+import factory.run.pipeline
 from bench.machine import format_load, load_average, machine
 from bench.report import Section, table
 from bench.workloads import compose_config
-from factory.config_executor import RayConfig
-from factory.executors_ray import import_ray, run_ray
-from factory.pipeline import FactoryReport, run_factory
+from factory.config import RayConfig
+from factory.run.executors_ray import import_ray, run_ray
+from factory.run.pipeline import FactoryReport, run_factory
 
 log = logging.getLogger("bench.ray_overhead")
 # The workload: 40 Hotel pedestrians at the paper's 320x240 (conf/camera/default.yaml).
@@ -71,11 +71,11 @@ def _ray_executor() -> Iterator[list[str]]:
     def on_ray(spec, units, partial_dir, _workers):  # run_local's signature
         return run_ray(spec, units, partial_dir, RayConfig())
 
-    saved, factory.pipeline.run_local = factory.pipeline.run_local, on_ray
+    saved, factory.run.pipeline.run_local = factory.run.pipeline.run_local, on_ray
     try:
         yield []
     finally:
-        factory.pipeline.run_local = saved
+        factory.run.pipeline.run_local = saved
 
 
 def factory_run(overrides: Sequence[str], executor: str, cpus: int) -> Run:

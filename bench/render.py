@@ -1,6 +1,6 @@
 """Bare TinyRenderer loop vs naive factory vs optimised factory, on the same frames, in one run.
 
-Modes (each has its own :class:`~factory.render_unit.UnitRenderer`, built before timing):
+Modes (each has its own :class:`~factory.run.render_unit.UnitRenderer`, built before timing):
 
 ``bare TinyRenderer, naive world``
     Only the ``getCameraImage`` calls of the naive factory (full frames, every body shown, map
@@ -28,10 +28,10 @@ from pathlib import Path
 
 from bench.report import Section, table
 from bench.workloads import Workload, mean_in_view
-from factory.quiet import quiet_fds
-from factory.render_unit import UnitRenderer
-from factory.units import WorkUnit
-from factory.world import RenderOptions
+from common.quiet import quiet_fds
+from factory.render.world import RenderOptions
+from factory.run.render_unit import UnitRenderer
+from factory.run.units import WorkUnit
 
 with quiet_fds(stdout=True, stderr=True):
     import pybullet as pb

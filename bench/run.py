@@ -19,7 +19,7 @@ from pathlib import Path
 from bench import pending
 from bench.machine import format_load, load_average, machine
 from bench.report import Section, write_sections
-from factory.config import REPO_ROOT
+from common.paths import REPO_ROOT
 
 log = logging.getLogger("bench.run")
 DEFAULT = ("hotel", "crowd", "scaling", "synthetic", "loader", "train", "evaluate")

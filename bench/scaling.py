@@ -19,10 +19,10 @@ from pathlib import Path
 
 from bench.report import Section, table
 from bench.workloads import Workload, compose_config, scene_replay
-from factory.pipeline import FactoryReport, run_factory
-from factory.render_unit import UnitRenderer, WorldSpec
-from factory.units import WorkUnit
-from factory.world import RenderOptions
+from factory.render.world import RenderOptions
+from factory.run.pipeline import FactoryReport, run_factory
+from factory.run.render_unit import UnitRenderer, WorldSpec
+from factory.run.units import WorkUnit
 
 
 @dataclass(frozen=True)

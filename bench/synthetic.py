@@ -1,7 +1,7 @@
 """Synthetic-agent simulation alone (planning + ORCA stepping, no rendering), per scene.
 
 What ``agents=synthetic`` runs in the factory's main process before rendering
-(:func:`factory.synthetic.simulate_scene`, default ``conf/synthetic/default.yaml``), timed from
+(:func:`factory.synthetic.agents.simulate_scene`, default ``conf/synthetic/default.yaml``), timed from
 the loaded scene (the planner's grid is built inside the timing), with the synthetic-agents
 issue's quality numbers computed as ``python -m factory.stats`` does, from the records.
 """
@@ -18,10 +18,10 @@ from omegaconf import open_dict
 
 from bench.report import Section, table
 from bench.workloads import compose_config
-from factory.config import resolve_data_root
+from common.paths import resolve_data_root
 from factory.stats import TrajectorySet, TrajectoryStats, compute_stats, quality_failures
-from factory.synthetic import record_track, simulate_scene, walking_obstacles
-from factory.synthetic_spec import AgentRecord, SimulationSummary
+from factory.synthetic.agents import record_track, simulate_scene, walking_obstacles
+from factory.synthetic.spec import AgentRecord, SimulationSummary
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class SceneRun:
 
 def simulate(scene_name: str, trajectories: int) -> SceneRun:
     """Simulate ``trajectories`` agents on a scene with the default synthetic config."""
-    from factory.scene import load_scene
+    from factory.scene.load import load_scene
 
     cfg = compose_config([f"+scene={scene_name}", f"synthetic.trajectories={trajectories}"])
     with open_dict(cfg):

@@ -1,6 +1,6 @@
 """The frames the benchmarks render: a slice of the Hotel replay and a dense synthetic crowd.
 
-A :class:`Workload` is what a factory worker gets (a :class:`~factory.render_unit.WorldSpec`
+A :class:`Workload` is what a factory worker gets (a :class:`~factory.run.render_unit.WorldSpec`
 and work units), so every benchmark mode renders exactly the same views.
 """
 
@@ -15,16 +15,17 @@ from typing import Final
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from factory.camera import CameraSpec
-from factory import config as factory_config
-from factory.config import register_configs, resolve_data_root
-from factory.map_urdf import build_map_urdf, ground_plane_urdf
-from factory.obstacles import ObstacleMap
-from factory.population import PosedTrack, max_concurrent, pose_track
-from factory.render_unit import WorldSpec
-from factory.samples import sample_key
-from factory.tracks import Track
-from factory.units import WorkUnit, plan_units
+from common import paths
+from common.paths import resolve_data_root
+from factory.config import register_configs
+from factory.dataset.samples import sample_key
+from factory.render.camera import CameraSpec
+from factory.run.render_unit import WorldSpec
+from factory.run.units import WorkUnit, plan_units
+from factory.scene.map_urdf import build_map_urdf, ground_plane_urdf
+from factory.scene.obstacles import ObstacleMap
+from factory.sources.population import PosedTrack, max_concurrent, pose_track
+from factory.sources.tracks import Track
 
 CROWD_SEED: Final = 20240607  # any fixed seed: the crowd must be the same in every run
 CROWD_SPEED_MPS: Final = (0.8, 1.6)  # walking speeds drawn uniformly (typical pedestrian range)
@@ -52,11 +53,11 @@ class Workload:
 def compose_config(overrides: Sequence[str]) -> DictConfig:
     """The real ``conf/factory.yaml`` with command-line style overrides."""
     register_configs()
-    return factory_config.compose_config("factory", overrides)
+    return paths.compose_config("factory", overrides)
 
 
 def world_spec(cfg: DictConfig, name: str, map_urdf: Path, ground_urdf: Path, population: Sequence[PosedTrack]) -> WorldSpec:
-    """A factory worker's spec for ``population`` (as ``factory.pipeline`` builds it)."""
+    """A factory worker's spec for ``population`` (as ``factory.run.pipeline`` builds it)."""
     return WorldSpec(
         scene=name, camera=CameraSpec.from_config(cfg.camera), humans_cfg=OmegaConf.to_container(cfg.humans, resolve=True),
         map_urdf=map_urdf, ground_urdf=ground_urdf, population=tuple(population),
@@ -73,8 +74,8 @@ def scene_replay(scene_name: str, units: int | None, camera: Sequence[str] = (),
         camera: extra overrides, e.g. ``["camera.width_px=64", "camera.height_px=48"]``.
         shortest: one pedestrian per unit, the ``units`` shortest tracks (smoke tests).
     """
-    from factory.pipeline import build_population
-    from factory.scene import load_scene
+    from factory.run.pipeline import build_population
+    from factory.scene.load import load_scene
 
     cfg = compose_config([f"+scene={scene_name}", *camera, *(["unit_size=1"] if shortest else [])])
     scene = load_scene(cfg.scene, resolve_data_root(cfg.data_root))
@@ -155,6 +156,6 @@ def _bounce(unfolded_m: np.ndarray, velocity_mps: np.ndarray, side_m: float) -> 
 
 
 def _crowd_cache() -> Path:
-    from factory.config import cache_dir
+    from common.paths import cache_dir
 
     return cache_dir() / "bench"

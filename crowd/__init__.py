@@ -1,7 +1,7 @@
 """Shared crowd behaviour: ORCA local avoidance, the Social Force Model and grid path planning.
 
 Used by the factory's synthetic random-goal agents and by the evaluator's ORCA and SFM baselines; depends
-only on numpy, scipy and shapely (plus :mod:`factory.errors` for the user-facing error type).
+only on numpy, scipy and shapely (plus :mod:`common.errors` for the user-facing error type).
 
 Typical loop (10 Hz): plan once per agent, then every step head for the next waypoint::
 

@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from common.errors import ConfigError
 from crowd.obstacles import RVO_EPSILON, LineSet, ObstacleSegments, obstacle_lines, uncovered
-from factory.errors import ConfigError
 
 LOG = logging.getLogger(__name__)
 

@@ -32,7 +32,7 @@ from numpy.typing import ArrayLike
 from scipy import ndimage, sparse
 from scipy.sparse.csgraph import dijkstra
 
-from factory.errors import FactoryError
+from common.errors import FactoryError
 
 LOG = logging.getLogger(__name__)
 

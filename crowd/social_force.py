@@ -55,7 +55,7 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike
 
-from factory.errors import ConfigError
+from common.errors import ConfigError
 
 _TINY_M: Final = 1e-9  # below this a distance is treated as zero (direction undefined)
 _MAY_BE_ZERO: Final = ("agent_distance_m", "obstacle_distance_m", "anticipation_s")

@@ -11,9 +11,9 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+from common.paths import compose_config
 from evaluate.config import register_configs
 from evaluate.evaluation import run_evaluation
-from factory.config import compose_config
 
 POLICIES = ("gt", "cv", "orca", "sfm")
 

@@ -3,7 +3,7 @@
 The scenes, camera and humans nodes reuse the factory's groups and schemas (``conf/scene``,
 ``conf/camera``, ``conf/humans``): ``evaluate.yaml`` puts the BIWI scenes under ``scenes.<name>``
 through its defaults list (``scene@scenes.hotel: hotel``), so one run evaluates several scenes.
-:func:`validate_evaluate_config` checks values and raises :class:`~factory.errors.ConfigError`
+:func:`validate_evaluate_config` checks values and raises :class:`~common.errors.ConfigError`
 naming the key.
 """
 
@@ -15,9 +15,9 @@ from typing import Any, Final, Optional
 
 from hydra.core.config_store import ConfigStore
 
+from common.errors import ConfigError
 from factory.config import CameraConfig, HumansConfig, SceneConfig, validate_camera
 from factory.config import register_configs as register_factory_configs
-from factory.errors import ConfigError
 
 POLICY_NAMES: Final = ("deepsocnav", "orca", "sfm", "gt", "cv")
 

@@ -31,10 +31,10 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 
 from evaluate.replay import CrowdFrame, CrowdReplay
-from factory.humans import gait_phase_rad
-from factory.population import PosedTrack, gait_offset_rad
-from factory.tracks import distance_walked_m
-from factory.world import HumanPose, World
+from factory.render.humans import gait_phase_rad
+from factory.render.world import HumanPose, World
+from factory.sources.population import PosedTrack, gait_offset_rad
+from factory.sources.tracks import distance_walked_m
 
 if TYPE_CHECKING:
     from evaluate.metrics import Measure

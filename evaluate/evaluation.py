@@ -20,22 +20,28 @@ import matplotlib.pyplot as plt
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from common.paths import resolve_data_root
 from evaluate.config import checkpoints, validate_evaluate_config
 from evaluate.episodes import CrowdReplay, EpisodeRecord, EpisodeRules, EpisodeSpec, build_episodes
 from evaluate.paper import ablation_variant
 from evaluate.plots import SceneView, metrics_figure, trajectories_figure
 from evaluate.report import (
-    build_tables, per_scene_table, summarise, throughput_table, to_html, to_markdown, write_episodes_csv,
+    build_tables,
+    per_scene_table,
+    summarise,
+    throughput_table,
+    to_html,
+    to_markdown,
+    write_episodes_csv,
 )
 from evaluate.video import write_episode_gif
 from evaluate.workers import EvalSpec, PolicyEntry, SceneSpec, Task, run_tasks
-from factory.camera import CameraSpec
-from factory.config import resolve_data_root
-from factory.homography import load_homography
-from factory.pipeline import build_population
-from factory.population import max_concurrent
-from factory.scene import load_scene
-from factory.scene_geometry import walking_footprints
+from factory.render.camera import CameraSpec
+from factory.run.pipeline import build_population
+from factory.scene.geometry import walking_footprints
+from factory.scene.load import load_scene
+from factory.sources.homography import load_homography
+from factory.sources.population import max_concurrent
 
 log = logging.getLogger(__name__)
 _ORDER = ("gt", "orca", "sfm", "deepsocnav", "cv")  # report row order (the paper's, then cv)

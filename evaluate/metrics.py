@@ -23,7 +23,7 @@ if TYPE_CHECKING:
 
 SOCIAL_RADII_M: Final = (0.5, 0.75, 1.0)  # paper (Metrics): personal circles r1, r2, r3
 SOCIAL_COSTS: Final = (1.0, 0.5, 0.1)  # paper: costs c1, c2, c3 of being inside them
-NO_GROUP: Final = -1  # factory.tracks.NO_GROUP
+NO_GROUP: Final = -1  # factory.sources.tracks.NO_GROUP
 
 
 # ---------------------------------------------------------------------------------- functions

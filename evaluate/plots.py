@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 
 from evaluate.episodes import EpisodeRecord, EpisodeSpec  # noqa: E402
 from evaluate.paper import ABLATION, DISTANCE, SOCIAL, ablation_variant  # noqa: E402
-from factory.homography import Homography  # noqa: E402
+from factory.sources.homography import Homography  # noqa: E402
 
 
 @dataclass(frozen=True)

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from factory.population import PosedTrack
-from factory.world import HumanPose
+from factory.render.world import HumanPose
+from factory.sources.population import PosedTrack
 
 
 @dataclass(frozen=True)

@@ -13,9 +13,9 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from common.cli import run_job
+from common.paths import CONF_DIR
 from evaluate.config import register_configs
-from factory.config import CONF_DIR
-from factory.cli import run_job
 
 log = logging.getLogger("evaluate.run")
 register_configs()

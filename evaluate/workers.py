@@ -1,7 +1,7 @@
 """Run (policy, episode) tasks: inline (workers=1) or in worker processes, one PyBullet world each.
 
 Each worker holds one :class:`SceneRuntime` at a time (replay, policies, obstacle contact, and the
-PyBullet :class:`~factory.world.World` when a task needs depth). Tasks are submitted grouped by
+PyBullet :class:`~factory.render.world.World` when a task needs depth). Tasks are submitted grouped by
 scene, so a worker builds each scene's runtime about once; the world is built only for depth
 policies and for the episodes recorded as videos, and closed when the worker moves on.
 """
@@ -18,13 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from common.errors import FactoryError
 from evaluate.episodes import CrowdReplay, EpisodeRecord, EpisodeRules, EpisodeSpec, run_episode
 from evaluate.metrics import ObstacleContact, standard_measures
 from evaluate.policies import Policy, PolicyContext, make_policy
-from factory.camera import CameraSpec
-from factory.errors import FactoryError
-from factory.population import PosedTrack
-from factory.world import World
+from factory.render.camera import CameraSpec
+from factory.render.world import World
+from factory.sources.population import PosedTrack
 
 log = logging.getLogger(__name__)
 
@@ -188,7 +188,7 @@ _WORKER: EvalWorker | None = None
 
 def _init_worker(spec: EvalSpec) -> None:
     global _WORKER
-    from factory.logs import configure_worker_logging
+    from common.logs import configure_worker_logging
 
     configure_worker_logging()
     _WORKER = EvalWorker(spec)

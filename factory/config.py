@@ -3,30 +3,86 @@
 Each config group (``scene``, ``camera``, ``humans``, ``writer``, ``synthetic``) has a dataclass
 here, registered in Hydra's ConfigStore as ``<group>/schema``; the YAML options under ``conf/``
 extend it. :func:`validate_factory_config` checks values (ranges, consistency) and raises
-:class:`~factory.errors.ConfigError` naming the key.
+:class:`~common.errors.ConfigError` naming the key.
+
+How a run executes (``executor=local`` process pool or ``executor=ray``, :class:`RayConfig`) never
+changes what it writes (both render the same units with the same code), so ``executor`` and ``ray``
+are execution keys: left out of the manifest's recorded config and of the resume comparison, and a
+dataset started with one executor resumes with the other, e.g. ``executor=ray ray.address=auto``
+(join the running cluster) or ``executor=ray ray.num_cpus=2`` (a local Ray instance with 2 CPUs).
 """
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
-from collections.abc import Sequence
 from typing import Any, Final, Optional
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig
+from omegaconf import MISSING
 
-from factory.config_executor import EXECUTOR_KEYS, RayConfig, validate_executor_config
-from factory.errors import ConfigError
-from factory.storage import check_url, is_remote
+from common.errors import ConfigError
+from common.paths import CONF_DIR
+from common.storage import check_url, is_remote
 
-REPO_ROOT: Final = Path(__file__).resolve().parents[1]
-CONF_DIR: Final = REPO_ROOT / "conf"
-SCENES_DIR: Final = REPO_ROOT / "scenes"
-DATA_ROOT_ENV: Final = "SOCNAV_DATA_ROOT"  # default of ``data_root`` (conf/*.yaml interpolate it)
-DEFAULT_DATA_ROOT: Final = REPO_ROOT.parent / "shared" / "data"
-CACHE_DIR_ENV: Final = "SOCNAV_CACHE_DIR"  # where generated URDFs go (default .cache/ in the repo)
+# ---- how a run executes its work units (never what it writes) ----
+
+EXECUTORS: Final = ("local", "ray")
+EXECUTOR_KEYS: Final = ("executor", "ray")  # execution keys (see module docstring)
+
+
+@dataclass
+class RayConfig:
+    """``executor=ray``: where the Ray cluster is and how units are spread over it.
+
+    Attributes:
+        address: ``null`` = start a local Ray instance in this process; ``auto`` = join the
+            cluster this node belongs to (``ray start --head`` / ``--address``); or
+            ``ray://HOST:10001`` (Ray Client) / ``HOST:6379``.
+        num_cpus: CPUs of the local instance (``null`` = all of this machine); only with
+            ``address: null`` (a cluster's CPUs are those its nodes registered).
+        actors: render actors (each builds one PyBullet world, reused for all its units);
+            ``null`` = the cluster's CPUs / ``cpus_per_actor``, at most one per unit.
+        cpus_per_actor: Ray CPUs each actor reserves (TinyRenderer is single-threaded: 1).
+        max_retries: further attempts of a unit that raised or whose actor died (0 = none).
+        dashboard: start the Ray dashboard with a local instance (off: faster start).
+        runtime_env: passed to ``ray.init`` (e.g. ``{working_dir: .}`` to ship the code to
+            nodes that do not have it installed); empty = none.
+    """
+
+    address: Optional[str] = None
+    num_cpus: Optional[int] = None
+    actors: Optional[int] = None
+    cpus_per_actor: float = 1.0
+    max_retries: int = 2
+    dashboard: bool = False
+    runtime_env: dict[str, Any] = field(default_factory=dict)
+
+
+def validate_executor_config(cfg: Any) -> None:
+    """Check ``executor`` and ``ray.*`` of a composed factory config; raises ConfigError naming the key."""
+    if cfg.executor not in EXECUTORS:
+        raise ConfigError("executor", f"must be one of {'|'.join(EXECUTORS)}, got {cfg.executor!r}")
+    if cfg.executor == "ray":
+        validate_ray_config(cfg.ray)
+
+
+def validate_ray_config(ray_cfg: Any) -> None:
+    """Check ``ray.*`` values; raises ConfigError naming the first bad key."""
+    if ray_cfg.num_cpus is not None:
+        if ray_cfg.address is not None:
+            raise ConfigError(
+                "ray.num_cpus",
+                f"only applies to a local instance (ray.address=null); the cluster at {ray_cfg.address!r} "
+                "has the CPUs its nodes registered",
+            )
+        if ray_cfg.num_cpus < 1:
+            raise ConfigError("ray.num_cpus", f"must be >= 1 (or null for all), got {ray_cfg.num_cpus}")
+    if ray_cfg.actors is not None and ray_cfg.actors < 1:
+        raise ConfigError("ray.actors", f"must be >= 1 (or null for one per CPU), got {ray_cfg.actors}")
+    if ray_cfg.cpus_per_actor <= 0:
+        raise ConfigError("ray.cpus_per_actor", f"must be > 0, got {ray_cfg.cpus_per_actor}")
+    if ray_cfg.max_retries < 0:
+        raise ConfigError("ray.max_retries", f"must be >= 0, got {ray_cfg.max_retries}")
 
 
 @dataclass
@@ -162,7 +218,7 @@ class FactoryConfig:
     out_dir: Optional[str] = None  # None = outputs/datasets/<scene>[-<agents>]; or an fsspec URL (s3://...)
     staging_dir: Optional[str] = None  # remote out_dir only: local render dir; None = outputs/staging/<url hash>
     workers: int = 1
-    executor: str = "local"  # local (process pool) | ray (factory/config_executor.py, docs/scaling.md)
+    executor: str = "local"  # local (process pool) | ray (RayConfig above, docs/scaling.md)
     ray: RayConfig = field(default_factory=RayConfig)
     unit_size: int = 8  # recorded pedestrians per work unit
     rate_hz: float = 10.0
@@ -179,16 +235,6 @@ EXECUTION_KEYS: Final = (
 )
 
 
-def compose_config(config_name: str, overrides: Sequence[str] = ()) -> DictConfig:
-    """``conf/<config_name>.yaml`` composed with command-line style overrides, outside ``@hydra.main``
-    (benchmarks, ``factory.stats``, the trainer's and evaluator's bench hooks). The caller registers its
-    schemas first (this module's, ``train.config``'s or ``evaluate.config``'s ``register_configs``)."""
-    from hydra import compose, initialize_config_dir
-
-    with initialize_config_dir(str(CONF_DIR), version_base="1.3"):
-        return compose(config_name, overrides=list(overrides))
-
-
 def register_configs() -> None:
     """Register every schema in Hydra's ConfigStore (idempotent)."""
     store = ConfigStore.instance()
@@ -201,27 +247,6 @@ def register_configs() -> None:
         ("synthetic", SyntheticConfig),
     ):
         store.store(group=group, name="schema", node=node)
-
-
-def resolve_data_root(setting: Optional[str]) -> Path:
-    """The dataset root: ``data_root`` if set (its YAML default is ``$SOCNAV_DATA_ROOT``), else
-    ../shared/data next to the repository.
-
-    Raises:
-        ConfigError: the directory does not exist.
-    """
-    root = Path(setting or DEFAULT_DATA_ROOT).expanduser().resolve()
-    if not root.is_dir():
-        hint = f" (set data_root=... or ${DATA_ROOT_ENV})" if not setting else ""
-        raise ConfigError("data_root", f"dataset root {root} does not exist{hint}")
-    return root
-
-
-def cache_dir() -> Path:
-    """Directory for generated artefacts (URDFs); created on demand."""
-    path = Path(os.environ.get(CACHE_DIR_ENV) or REPO_ROOT / ".cache")
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 def _check(ok: bool, key: str, problem: str) -> None:

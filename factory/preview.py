@@ -22,16 +22,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from factory.config import CONF_DIR, register_configs, resolve_data_root, validate_camera  # noqa: E402
-from factory.cli import run_job  # noqa: E402
-from factory.errors import ConfigError, FactoryError  # noqa: E402
+from common.cli import run_job  # noqa: E402
+from common.errors import ConfigError, FactoryError  # noqa: E402
+from common.paths import CONF_DIR, resolve_data_root
+from factory.config import register_configs, validate_camera
 
 log = logging.getLogger("factory.preview")
 register_configs()
 
 
 def _to_pixels(scene_cfg: Any, data_root: Path, xy: np.ndarray) -> np.ndarray:
-    from factory.homography import load_homography
+    from factory.sources.homography import load_homography
 
     if not scene_cfg.homography:
         return xy
@@ -64,11 +65,11 @@ def draw_top_view(cfg: DictConfig, scene: Any, data_root: Path, path: Path) -> N
 
 def depth_strip(cfg: DictConfig, scene: Any, ped_id: int | None, every: int, count: int) -> tuple[int, np.ndarray]:
     """Render ``count`` frames (every ``every``-th) of one pedestrian; returns (ped_id, (count, H, W) metres)."""
-    from factory.camera import CameraSpec
-    from factory.pipeline import build_population
-    from factory.population import max_concurrent
-    from factory.render_unit import UnitRenderer, WorldSpec
-    from factory.units import plan_units
+    from factory.render.camera import CameraSpec
+    from factory.run.pipeline import build_population
+    from factory.run.render_unit import UnitRenderer, WorldSpec
+    from factory.run.units import plan_units
+    from factory.sources.population import max_concurrent
 
     world, _, _ = build_population(cfg, scene)
     if not world:
@@ -113,7 +114,7 @@ def save_strip(frames_m: np.ndarray, max_range_m: float, path: Path, title: str)
 
 def run_preview(cfg: DictConfig) -> list[Path]:
     """Write the top view and the depth strip; returns their paths."""
-    from factory.scene import load_scene
+    from factory.scene.load import load_scene
 
     if cfg.scene is None:
         raise ConfigError("scene", "no scene selected: add +scene=NAME (e.g. +scene=hotel)")

@@ -29,15 +29,15 @@ import shapely
 from omegaconf import OmegaConf
 from scipy.spatial import cKDTree
 
-from factory.config import SCENES_DIR, resolve_data_root
-from factory.errors import FactoryError
-from factory.manifest import read_manifest
-from factory.obstacles import load_obstacle_map
-from factory.reader import dataset_dir, shard_urls
-from factory.samples import META_EXT
-from factory.scene_geometry import load_scene_geometry, walking_footprints
+from common.errors import FactoryError
+from common.paths import SCENES_DIR, resolve_data_root
+from factory.dataset.manifest import read_manifest
+from factory.dataset.reader import dataset_dir, shard_urls
+from factory.dataset.samples import META_EXT
+from factory.scene.geometry import load_scene_geometry, walking_footprints
+from factory.scene.obstacles import load_obstacle_map
 from factory.sources import load_scene_tracks
-from factory.tracks import resample
+from factory.sources.tracks import resample
 
 log = logging.getLogger(__name__)
 
@@ -293,7 +293,8 @@ def load_biwi(scene_name: str) -> TrajectorySet:
     Raises:
         FactoryError: the scene's raw files are missing or malformed.
     """
-    from factory.config import compose_config, register_configs
+    from common.paths import compose_config
+    from factory.config import register_configs
 
     register_configs()
     cfg = compose_config("factory", [f"+scene={scene_name}"])

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 from omegaconf import DictConfig
 
-from factory.config import compose_config, register_configs, resolve_data_root
+from common.paths import compose_config, resolve_data_root
+from factory.config import register_configs
 
 
 @pytest.fixture(scope="session")

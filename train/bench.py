@@ -27,7 +27,7 @@ from typing import Any  # noqa: E402
 import torch  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from factory.config import compose_config  # noqa: E402
+from common.paths import compose_config  # noqa: E402
 from train.config import register_configs, validate_train_config  # noqa: E402
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch  # noqa: E402
 from train.distributed import DistInfo, set_threads  # noqa: E402
@@ -103,7 +103,7 @@ def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:
     64 pedestrians at 320x240 read at preset=cpu's 80x60 (``quick``: 6 pedestrians at 64x48, native).
     """
     from factory.config import register_configs as register_factory_configs
-    from factory.pipeline import run_factory
+    from factory.run.pipeline import run_factory
 
     peds, seconds = (6, 2.0) if quick else (64, 20.0)
     camera = ["camera.width_px=64", "camera.height_px=48"] if quick else []

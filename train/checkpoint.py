@@ -27,7 +27,7 @@ from typing import Any, Final, Optional
 
 import torch
 
-from factory.errors import InputFileError
+from common.errors import InputFileError
 from train.inputs import PositionNormaliser
 from train.model import DeepSocNav, ModelSpec
 

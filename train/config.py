@@ -4,7 +4,7 @@ Groups ``model``, ``data`` and ``loss`` each have a dataclass here, registered i
 ConfigStore as ``<group>/schema`` and extended by the YAML options under ``conf/``; presets
 (``conf/preset/``) and ablations (``conf/experiment/``) are ``# @package _global_`` overlays checked
 against :class:`TrainConfig`. :func:`validate_train_config` checks values and raises
-:class:`~factory.errors.ConfigError` naming the key.
+:class:`~common.errors.ConfigError` naming the key.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from typing import Any, Final, Optional
 
 from hydra.core.config_store import ConfigStore
 
-from factory.errors import ConfigError
+from common.errors import ConfigError
 
 POOL_MODES: Final = ("mean", "min")  # how input frames are downscaled (block mean or block min)
 

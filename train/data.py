@@ -26,8 +26,8 @@ import webdataset as wds
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 from webdataset.tariterators import group_by_keys, tar_file_expander
 
-from factory.samples import DEPTH_EXT, META_EXT, decode_sample
-from factory.storage import is_remote, open_binary
+from common.storage import is_remote, open_binary
+from factory.dataset.samples import DEPTH_EXT, META_EXT, decode_sample
 from train.index import TrajectoryRef, unit_hash
 from train.inputs import PositionNormaliser
 from train.windows import Window, ordered_windows, pooled_windows, trajectory_arrays, window_ends

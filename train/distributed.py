@@ -16,7 +16,7 @@ from typing import Any
 import torch
 import torch.distributed as dist
 
-from factory.errors import ConfigError
+from common.errors import ConfigError
 
 log = logging.getLogger(__name__)
 

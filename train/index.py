@@ -1,6 +1,6 @@
 """The trajectory index: which samples a stage trains and validates on, read from metadata only.
 
-A stage's datasets are filtered with the manifest (split, source, scene: :func:`factory.reader.select_shards`);
+A stage's datasets are filtered with the manifest (split, source, scene: :func:`factory.dataset.reader.select_shards`);
 then each selected shard's ``meta.json`` members are read (tar headers are skipped over, depth PNGs are
 never read), giving one :class:`TrajectoryRef` per pedestrian. Validation trajectories are a fixed
 share of the train split chosen by a hash of the key (never the ``test`` split, which is the
@@ -19,12 +19,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final, Optional
 
-from factory.errors import ConfigError, InputFileError
-from factory.manifest import MANIFEST_NAME, read_manifest
-from factory.reader import select_shards
-from factory.samples import META_EXT
-from factory.shards import split_member_name
-from factory.storage import Location, check_url, is_file, is_remote, join, open_binary, read_bytes
+from common.errors import ConfigError, InputFileError
+from common.storage import Location, check_url, is_file, is_remote, join, open_binary, read_bytes
+from factory.dataset.manifest import MANIFEST_NAME, read_manifest
+from factory.dataset.reader import select_shards
+from factory.dataset.samples import META_EXT
+from factory.dataset.shards import split_member_name
 
 log = logging.getLogger(__name__)
 TRAIN_SPLIT: Final = "train"  # the factory's split names; "test" is reserved for the evaluator

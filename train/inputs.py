@@ -12,7 +12,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from factory.errors import ConfigError
+from common.errors import ConfigError
 
 
 def depth_mm_to_p(depth_mm: np.ndarray, max_range_m: float) -> np.ndarray:

@@ -18,8 +18,8 @@ import logging  # noqa: E402
 import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from factory.config import CONF_DIR  # noqa: E402
-from factory.cli import run_job  # noqa: E402
+from common.cli import run_job  # noqa: E402
+from common.paths import CONF_DIR  # noqa: E402
 from train.config import register_configs  # noqa: E402
 
 log = logging.getLogger("train.run")

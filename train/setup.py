@@ -10,7 +10,7 @@ from typing import Any, Final, Optional
 
 from omegaconf import DictConfig
 
-from factory.errors import ConfigError
+from common.errors import ConfigError
 from train.checkpoint import LAST_NAME, POLICY_NAME, PRETRAIN_NAME, read_checkpoint
 from train.index import StageData, native_camera, stage_data
 from train.inputs import PositionNormaliser, downscale_factors

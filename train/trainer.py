@@ -26,13 +26,29 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from torch.nn.parallel import DistributedDataParallel
 
-from factory.manifest import code_version
-from train.checkpoint import (LAST_NAME, POLICY_NAME, PRETRAIN_NAME, data_hash, optional_state, read_checkpoint,
-                              save_checkpoint)
+from factory.dataset.manifest import code_version
+from train.checkpoint import (
+    LAST_NAME,
+    POLICY_NAME,
+    PRETRAIN_NAME,
+    data_hash,
+    optional_state,
+    read_checkpoint,
+    save_checkpoint,
+)
 from train.config import validate_train_config
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
-from train.distributed import (DistInfo, all_reduce_sum, barrier, broadcast_object, check_in_sync, init_distributed,
-                               select_device, set_threads, shutdown_distributed)
+from train.distributed import (
+    DistInfo,
+    all_reduce_sum,
+    barrier,
+    broadcast_object,
+    check_in_sync,
+    init_distributed,
+    select_device,
+    set_threads,
+    shutdown_distributed,
+)
 from train.index import TrajectoryRef
 from train.loop import LossParams, Totals, train_epoch, validate
 from train.metrics_log import MetricsLog

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from factory.samples import Trajectory
+from factory.dataset.samples import Trajectory
 from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth
 
 Window = dict[str, Any]

@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from factory.camera import depth_to_mm
-from factory.errors import ConfigError
+from common.errors import ConfigError
 from evaluate.episodes import EpisodeSpec
 from evaluate.policies.base import Observation, Policy, PolicyContext
+from factory.render.camera import depth_to_mm
 
 log = logging.getLogger(__name__)
 

@@ -1,6 +1,6 @@
 """Track sources: one small reader per dataset format, registered by name.
 
-A reader turns one scene's raw annotation file into a :class:`~factory.tracks.TrackSet` of
+A reader turns one scene's raw annotation file into a :class:`~factory.sources.tracks.TrackSet` of
 world-frame tracks (metres, seconds). It is chosen by ``scene.source.type``::
 
     track_set = load_scene_tracks(cfg.scene, data_root)
@@ -12,7 +12,7 @@ Rules shared by every reader (implemented once, here):
 
 - missing file, empty file, a line with the wrong number of fields, a field that is not a
   number, a non-finite value, or the same timestamp twice for one pedestrian
-  -> :class:`~factory.errors.InputFileError` naming the file and the 1-based line;
+  -> :class:`~common.errors.InputFileError` naming the file and the 1-based line;
 - a pedestrian observed once is skipped and counted in ``skipped["one_observation"]``;
 - tracks are sorted by ``ped_id``, observations by time; the goal is the last position.
 """
@@ -27,9 +27,9 @@ from typing import Any
 
 import numpy as np
 
-from factory.errors import ConfigError, InputFileError
-from factory.homography import Homography, load_homography
-from factory.tracks import Track, TrackSet, finite_difference_velocities
+from common.errors import ConfigError, InputFileError
+from factory.sources.homography import Homography, load_homography
+from factory.sources.tracks import Track, TrackSet, finite_difference_velocities
 
 log = logging.getLogger(__name__)
 

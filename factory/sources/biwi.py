@@ -22,7 +22,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from factory.errors import ConfigError, InputFileError
+from common.errors import ConfigError, InputFileError
 from factory.sources import (
     Observations,
     assemble_tracks,
@@ -32,7 +32,7 @@ from factory.sources import (
     register_source,
     resolve_input,
 )
-from factory.tracks import TrackSet
+from factory.sources.tracks import TrackSet
 
 log = logging.getLogger(__name__)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Final
 
-from factory.errors import ConfigError
+from common.errors import ConfigError
 from factory.sources import (
     Observations,
     assemble_tracks,
@@ -21,7 +21,7 @@ from factory.sources import (
     resolve_input,
     scene_homography,
 )
-from factory.tracks import TrackSet
+from factory.sources.tracks import TrackSet
 
 PLAIN_COLUMNS: Final = 4  # frame id x y
 

@@ -28,7 +28,7 @@ Pixel convention, found on the zara01 data (see ``tests/factory/test_sources.py`
 
 Control points: a point repeating the previous one exactly (same frame and position) is
 dropped; the same frame with another position, or a frame going back in time, is an
-:class:`~factory.errors.InputFileError` at that line.
+:class:`~common.errors.InputFileError` at that line.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from factory.errors import ConfigError, InputFileError
+from common.errors import ConfigError, InputFileError
 from factory.sources import (
     Observations,
     assemble_tracks,
@@ -50,7 +50,7 @@ from factory.sources import (
     resolve_input,
     scene_homography,
 )
-from factory.tracks import TrackSet
+from factory.sources.tracks import TrackSet
 
 log = logging.getLogger(__name__)
 

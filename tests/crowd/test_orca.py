@@ -9,6 +9,7 @@ import pytest
 import shapely
 
 import crowd.obstacles as obstacles_module
+from common.errors import ConfigError
 from crowd.obstacles import ObstacleSegments, drop_covered, obstacle_lines, uncovered
 from crowd.orca import (
     OrcaParams,
@@ -19,7 +20,6 @@ from crowd.orca import (
     preferred_velocities,
 )
 from crowd.planner import GridPlanner, PathFollower
-from factory.errors import ConfigError
 
 DT_S = 0.1  # the factory's 10 Hz
 RADIUS_M = OrcaParams().radius_m

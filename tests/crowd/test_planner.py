@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import shapely
 
+from common.errors import FactoryError
 from crowd.planner import GridPlanner, PathFollower, PlanningError
-from factory.errors import FactoryError
 
 BOUNDS = (-5.0, 5.0, -4.0, 4.0)
 WALL = np.array([[-0.1, -2.0], [0.1, -2.0], [0.1, 2.0], [-0.1, 2.0]])  # 0.2 m x 4 m

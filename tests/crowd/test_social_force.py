@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from common.errors import ConfigError
 from crowd.orca import preferred_velocities
 from crowd.social_force import SocialForceModel, SocialForceParams, nearest_visible_points
-from factory.errors import ConfigError
 
 DT_S = 0.1
 P = SocialForceParams()

@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 from omegaconf import DictConfig
 
+from common.paths import compose_config
 from evaluate.config import register_configs
 from evaluate.episodes import EpisodeRules, EpisodeSpec, build_episodes
-from factory.config import HumansConfig, compose_config
-from factory.population import PosedTrack, pose_track
-from factory.tracks import Track
+from factory.config import HumansConfig
+from factory.sources.population import PosedTrack, pose_track
+from factory.sources.tracks import Track
 
 TINY_CAMERA = ["camera.width_px=64", "camera.height_px=48"]
 RATE_HZ = 10.0

@@ -8,18 +8,19 @@ import numpy as np
 import pybullet as pb
 import pytest
 
+from common.paths import cache_dir
 from evaluate.episodes import AGENT_KEY, CrowdReplay, EpisodeRules, end_reason, gt_end_step, run_episode
 from evaluate.evaluation import prepare_scenes
 from evaluate.metrics import step_social_cost
 from evaluate.policies import PolicyContext, make_policy
 from evaluate.policies.base import Observation, Policy
-from factory.camera import CameraSpec
-from factory.config import HumansConfig, cache_dir
-from factory.map_urdf import ground_plane_urdf
-from factory.population import split_of
-from factory.scene import load_scene
-from factory.tracks import resample
-from factory.world import World
+from factory.config import HumansConfig
+from factory.render.camera import CameraSpec
+from factory.render.world import World
+from factory.scene.load import load_scene
+from factory.scene.map_urdf import ground_plane_urdf
+from factory.sources.population import split_of
+from factory.sources.tracks import resample
 from tests.evaluate.conftest import episodes_of, posed, straight_track
 
 

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from common.errors import ConfigError, InputFileError
 from evaluate.config import checkpoints
 from evaluate.evaluation import policy_entries, run_evaluation
-from factory.errors import ConfigError, InputFileError
 
 
 def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames: int = 3) -> Path:

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from factory.config import compose_config, register_configs
+from common.paths import compose_config
+from factory.config import register_configs
 
 TINY_CAMERA = ["camera.width_px=64", "camera.height_px=48"]
 

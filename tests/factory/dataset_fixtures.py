@@ -1,8 +1,8 @@
 """Small, valid factory datasets built with the project's own writer code, and ways to damage them.
 
-``build_dataset`` writes shards with :class:`~factory.shards.ShardFile` from
-:func:`~factory.samples.encode_sample` payloads and a manifest with
-:func:`~factory.manifest.build_manifest` + :func:`~factory.shards.write_atomic`, exactly as a factory
+``build_dataset`` writes shards with :class:`~factory.dataset.shards.ShardFile` from
+:func:`~factory.dataset.samples.encode_sample` payloads and a manifest with
+:func:`~factory.dataset.manifest.build_manifest` + :func:`~factory.dataset.shards.write_atomic`, exactly as a factory
 run does. The depth frames are synthetic but look like rendered ones (a flat floor seen from eye
 height, walls, a few people, saturation at ``max_range_m``), so PNG sizes and decode costs are
 realistic.
@@ -25,10 +25,10 @@ from typing import Any, Final
 
 import numpy as np
 
-from factory.camera import CameraSpec, depth_to_mm
-from factory.manifest import MANIFEST_NAME, build_manifest, manifest_bytes, read_manifest, totals
-from factory.samples import SCHEMA_VERSION, encode_sample, sample_key
-from factory.shards import ShardFile, sha256_file, write_atomic
+from factory.dataset.manifest import MANIFEST_NAME, build_manifest, manifest_bytes, read_manifest, totals
+from factory.dataset.samples import SCHEMA_VERSION, encode_sample, sample_key
+from factory.dataset.shards import ShardFile, sha256_file, write_atomic
+from factory.render.camera import CameraSpec, depth_to_mm
 
 TINY_CAMERA: Final = CameraSpec(width_px=32, height_px=24)  # fast tests; paper camera is 320x240
 PAPER_CAMERA: Final = CameraSpec()  # 320x240, 135 deg, 7 m (DeepSocNav paper)
@@ -105,7 +105,7 @@ def trajectory_meta(
     scene: str, source: str, split: str, ped_id: int, depth_mm: np.ndarray, camera: CameraSpec,
     rate_hz: float, first_frame: int, rng: np.random.Generator,
 ) -> dict[str, Any]:
-    """A valid ``meta.json`` dict for one trajectory (schema in :mod:`factory.samples`)."""
+    """A valid ``meta.json`` dict for one trajectory (schema in :mod:`factory.dataset.samples`)."""
     n = depth_mm.shape[0]
     frames = np.arange(first_frame, first_frame + n)
     heading = rng.uniform(-math.pi, math.pi)

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import pytest
 
-from factory.config import DATA_ROOT_ENV, REPO_ROOT, resolve_data_root
-from factory.errors import FactoryError
-from factory.manifest import read_manifest
-from factory.pipeline import build_population, count_outside_map, run_factory
-from factory.scene import load_scene
+from common.errors import FactoryError
+from common.paths import DATA_ROOT_ENV, REPO_ROOT, resolve_data_root
+from factory.dataset.manifest import read_manifest
+from factory.run.pipeline import build_population, count_outside_map, run_factory
+from factory.scene.load import load_scene
 from tests.factory.conftest import compose_factory
 
 HOTEL = "ewap_dataset/seq_hotel"

@@ -10,7 +10,7 @@ import pytest
 import shapely
 from omegaconf import open_dict
 
-from factory.pipeline import run_factory
+from factory.run.pipeline import run_factory
 from factory.stats import (
     TrajectorySet,
     compute_stats,

@@ -3,8 +3,8 @@
 Depth frame ``i`` of pedestrian ``ped`` is filled with ``code_mm(ped, i)`` millimetres, except
 one pixel at ``CLOSE_MM`` on every third frame (so ``min_depth_m`` varies); velocities and
 positions are affine in ``(ped, i)``. Shards are written with the factory's own writer code
-(:func:`factory.samples.encode_sample`, :class:`factory.shards.ShardFile`,
-:func:`factory.manifest.build_manifest`), so the files are exactly what a factory run produces.
+(:func:`factory.dataset.samples.encode_sample`, :class:`factory.dataset.shards.ShardFile`,
+:func:`factory.dataset.manifest.build_manifest`), so the files are exactly what a factory run produces.
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ import pytest
 import torch
 from omegaconf import DictConfig
 
-from factory.config import compose_config
-from factory.manifest import MANIFEST_NAME, build_manifest, manifest_bytes
-from factory.samples import SCHEMA_VERSION, encode_sample, sample_key
-from factory.shards import ShardFile, sha256_file, write_atomic
+from common.paths import compose_config
+from factory.dataset.manifest import MANIFEST_NAME, build_manifest, manifest_bytes
+from factory.dataset.samples import SCHEMA_VERSION, encode_sample, sample_key
+from factory.dataset.shards import ShardFile, sha256_file, write_atomic
 from train.config import register_configs
 
 WIDTH_PX: Final = 32

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from factory.errors import InputFileError
+from common.errors import InputFileError
 from train.checkpoint import build_model, load_policy_model, policy_inputs, read_checkpoint, save_checkpoint
 from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth
 from train.model import DeepSocNav, ModelSpec

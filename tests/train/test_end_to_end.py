@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from factory.config import REPO_ROOT
-from factory.pipeline import run_factory
-from factory.reader import iter_trajectories
+from common.paths import REPO_ROOT
+from factory.dataset.reader import iter_trajectories
+from factory.run.pipeline import run_factory
 from tests.factory.conftest import compose_factory
 from tests.train.conftest import write_dataset
 from train.checkpoint import read_checkpoint

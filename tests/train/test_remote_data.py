@@ -15,8 +15,8 @@ import fsspec
 import numpy as np
 import pytest
 
-from factory import storage
-from factory.errors import ConfigError
+from common import storage
+from common.errors import ConfigError
 from tests.train.conftest import TINY_TRAIN, compose_train
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
 from train.index import StageData, TrajectoryRef, scan_datasets, stage_data

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from factory.errors import ConfigError
+from common.errors import ConfigError
 from train.checkpoint import read_checkpoint
 from train.index import scan_datasets
 from train.inputs import PositionNormaliser

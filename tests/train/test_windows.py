@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from factory.reader import iter_trajectories
+from factory.dataset.reader import iter_trajectories
 from tests.train.conftest import CLOSE_MM, MAX_RANGE_M, REAL_LAYOUT, code_mm, velocity_of
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
 from train.index import TrajectoryRef, scan_datasets
