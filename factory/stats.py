@@ -36,7 +36,7 @@ from factory.dataset.reader import dataset_dir, shard_urls
 from factory.dataset.samples import META_EXT
 from factory.scene.geometry import load_scene_geometry, walking_footprints
 from factory.scene.obstacles import load_obstacle_map
-from factory.sources import load_scene_tracks
+from factory.sources.registry import load_scene_tracks
 from factory.sources.tracks import resample
 
 log = logging.getLogger(__name__)

@@ -15,7 +15,7 @@ from factory.dataset.shards import sha256_file
 from factory.scene.geometry import Box, load_scene_geometry
 from factory.scene.map_urdf import build_map_urdf, ground_plane_urdf
 from factory.scene.obstacles import ObstacleMap, load_obstacle_map
-from factory.sources import load_scene_tracks
+from factory.sources.registry import load_scene_tracks
 from factory.sources.tracks import TrackSet
 
 

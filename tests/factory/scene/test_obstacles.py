@@ -16,8 +16,8 @@ from common.paths import resolve_data_root
 from factory.config import SceneConfig, SourceConfig
 from factory.scene.geometry import Box, Wall, load_scene_geometry, walking_footprints
 from factory.scene.obstacles import TRACK_BOUNDS_MARGIN_M, ObstacleMap, load_obstacle_map, mask_to_obstacles
-from factory.sources import load_scene_tracks
 from factory.sources.homography import Homography
+from factory.sources.registry import load_scene_tracks
 from factory.sources.tracks import Track, TrackSet, resample_tracks
 from tests.factory.conftest import compose_factory
 

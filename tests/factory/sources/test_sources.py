@@ -11,11 +11,12 @@ from omegaconf import DictConfig, OmegaConf
 
 from common.errors import ConfigError, InputFileError
 from factory.config import SceneConfig, SourceConfig
-from factory.sources import load_scene_tracks, merge_groups, registered_sources
-from factory.sources.biwi import biwi_video_fps
+from factory.sources.formats.biwi import biwi_video_fps
+from factory.sources.formats.ucy import image_px_to_vsp, parse_vsp, vsp_to_image_px
 from factory.sources.homography import load_homography
+from factory.sources.parsing import merge_groups
+from factory.sources.registry import load_scene_tracks, registered_sources
 from factory.sources.tracks import NO_GROUP, TrackSet, finite_difference_velocities, resample_tracks
-from factory.sources.ucy import image_px_to_vsp, parse_vsp, vsp_to_image_px
 
 SceneFactory = Callable[[str], DictConfig]
 

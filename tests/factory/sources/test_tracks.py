@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from factory.sources import load_scene_tracks
+from factory.sources.registry import load_scene_tracks
 from factory.sources.tracks import (
     Track,
     TrackSet,

@@ -12,15 +12,15 @@ from pathlib import Path
 from typing import Any, Final
 
 from common.errors import ConfigError
-from factory.sources import (
+from factory.sources.parsing import (
     Observations,
     assemble_tracks,
     integer_ids,
     read_table,
-    register_source,
     resolve_input,
     scene_homography,
 )
+from factory.sources.registry import register_source
 from factory.sources.tracks import TrackSet
 
 PLAIN_COLUMNS: Final = 4  # frame id x y

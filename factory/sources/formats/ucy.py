@@ -41,15 +41,15 @@ from typing import Any, Final
 import numpy as np
 
 from common.errors import ConfigError, InputFileError
-from factory.sources import (
+from factory.sources.parsing import (
     Observations,
     assemble_tracks,
     parse_numbers,
     read_lines,
-    register_source,
     resolve_input,
     scene_homography,
 )
+from factory.sources.registry import register_source
 from factory.sources.tracks import TrackSet
 
 log = logging.getLogger(__name__)

@@ -23,15 +23,8 @@ from typing import Any, Final
 import numpy as np
 
 from common.errors import ConfigError, InputFileError
-from factory.sources import (
-    Observations,
-    assemble_tracks,
-    integer_ids,
-    read_lines,
-    read_table,
-    register_source,
-    resolve_input,
-)
+from factory.sources.parsing import Observations, assemble_tracks, integer_ids, read_lines, read_table, resolve_input
+from factory.sources.registry import register_source
 from factory.sources.tracks import TrackSet
 
 log = logging.getLogger(__name__)
