@@ -133,9 +133,9 @@ def _check_checkpoints(entries: Sequence[PolicyEntry], camera: dict[str, Any]) -
     for entry in entries:
         if entry.checkpoint is not None:
             from evaluate.policies.deepsocnav import check_camera
-            from train.checkpoint import policy_inputs, read_checkpoint
+            from train.checkpoint import read_checkpoint
 
-            check_camera(policy_inputs(read_checkpoint(entry.checkpoint)), camera, entry.checkpoint)
+            check_camera(read_checkpoint(entry.checkpoint).inputs, camera, entry.checkpoint)
 
 
 def run_evaluation(cfg: DictConfig, out_dir: Path) -> EvaluationResult:

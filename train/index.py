@@ -54,6 +54,24 @@ class TrajectoryRef:
 
 
 @dataclass(frozen=True)
+class DatasetInfo:
+    """A dataset a stage reads, as its manifest describes it (recorded in checkpoints).
+
+    Attributes:
+        location: dataset dir or URL.
+        manifest_sha256: sha256 of its ``manifest.json``.
+        split_seed, test_fraction: the factory run's split (a seeded hash of scene, source and id).
+        scenes: scenes of the shards read (train split, after the stage's source/scene filters).
+    """
+
+    location: str
+    manifest_sha256: str
+    split_seed: int
+    test_fraction: float
+    scenes: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class StageData:
     """The trajectories of one stage.
 
@@ -62,15 +80,20 @@ class StageData:
             ``fraction``).
         val: held-out trajectories (within ``max_trajectories``).
         everything: every matching train-split trajectory (before budget, hold-out and ``fraction``).
-        manifests: {dataset dir or URL: sha256 of its manifest.json}.
+        datasets: the datasets read (present ones), with their manifests' hashes and splits.
         missing: configured dataset dirs that do not exist (skipped).
     """
 
     train: tuple[TrajectoryRef, ...]
     val: tuple[TrajectoryRef, ...]
     everything: tuple[TrajectoryRef, ...]
-    manifests: dict[str, str]
+    datasets: tuple[DatasetInfo, ...]
     missing: tuple[str, ...]
+
+    @property
+    def manifests(self) -> dict[str, str]:
+        """{dataset dir or URL: sha256 of its manifest.json}."""
+        return {d.location: d.manifest_sha256 for d in self.datasets}
 
 
 def unit_hash(text: str) -> float:
@@ -170,17 +193,28 @@ def resolve_dataset(root: str, name: str) -> Location:
 
 def scan_datasets(
     dirs: Sequence[Location], source: Optional[str], scenes: Optional[Sequence[str]]
-) -> tuple[list[TrajectoryRef], dict[str, str]]:
-    """Train-split trajectories of existing datasets matching the filters, and their manifest hashes."""
+) -> tuple[list[TrajectoryRef], tuple[DatasetInfo, ...]]:
+    """Train-split trajectories of existing datasets matching the filters, and what each dataset is."""
     refs: list[TrajectoryRef] = []
-    manifests: dict[str, str] = {}
+    infos: list[DatasetInfo] = []
     for root in dirs:
         manifest = read_manifest(root)
-        manifests[str(root)] = hashlib.sha256(read_bytes(join(root, MANIFEST_NAME))).hexdigest()
-        for entry in select_shards(manifest, split=TRAIN_SPLIT, source=source):
-            if scenes is None or entry["scene"] in scenes:
-                refs.extend(scan_shard(str(join(root, entry["name"]))))
-    return refs, manifests
+        read = [e for e in select_shards(manifest, split=TRAIN_SPLIT, source=source)
+                if scenes is None or e["scene"] in scenes]
+        for entry in read:
+            refs.extend(scan_shard(str(join(root, entry["name"]))))
+        infos.append(_dataset_info(root, manifest, read))
+    return refs, tuple(infos)
+
+
+def _dataset_info(root: Location, manifest: dict[str, Any], read: Sequence[dict[str, Any]]) -> DatasetInfo:
+    try:
+        seed, fraction = int(manifest["config"]["seed"]), float(manifest["config"]["test_fraction"])
+    except (KeyError, TypeError, ValueError):
+        raise InputFileError(join(root, MANIFEST_NAME), "config lacks the split's seed / test_fraction") from None
+    sha = hashlib.sha256(read_bytes(join(root, MANIFEST_NAME))).hexdigest()
+    return DatasetInfo(location=str(root), manifest_sha256=sha, split_seed=seed, test_fraction=fraction,
+                       scenes=tuple(sorted({e["scene"] for e in read})))
 
 
 def _check_urls(stage_name: str, data_cfg: Any, names: Sequence[str]) -> None:
@@ -206,7 +240,7 @@ def stage_data(stage_name: str, stage: Any, data_cfg: Any) -> StageData:
     missing = tuple(str(d) for d in dirs if d not in present)
     if missing and stage.enabled:
         log.warning("%s: dataset(s) not found, skipped: %s", stage_name, ", ".join(missing))
-    refs, manifests = scan_datasets(present, stage.source, None if stage.scenes is None else list(stage.scenes))
+    refs, datasets = scan_datasets(present, stage.source, None if stage.scenes is None else list(stage.scenes))
     seen: set[str] = set()
     for ref in refs:
         if ref.key in seen:
@@ -222,7 +256,7 @@ def stage_data(stage_name: str, stage: Any, data_cfg: Any) -> StageData:
     if capped:
         log.info("%s: budget of %d of %d trajectories (stages.%s.max_trajectories)", stage_name, cap, len(refs),
                  stage_name)
-    return StageData(train=train, val=val, everything=tuple(refs), manifests=manifests, missing=missing)
+    return StageData(train=train, val=val, everything=tuple(refs), datasets=datasets, missing=missing)
 
 
 def native_camera(refs: Sequence[TrajectoryRef]) -> tuple[int, int, float]:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from train.checkpoint import PolicyInputs, build_model, policy_inputs, read_checkpoint
+from train.checkpoint import PolicyInputs, read_checkpoint
 from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth
 from train.model import DeepSocNav
 
@@ -78,8 +78,7 @@ class DeepSocNavPolicy:
     @classmethod
     def load(cls, path: str | Path, device: str | torch.device = "cpu") -> DeepSocNavPolicy:
         ckpt = read_checkpoint(path, map_location=device)
-        model = build_model(ckpt).to(device)
-        return cls(model, PositionNormaliser.from_dict(ckpt["normaliser"]), policy_inputs(ckpt), ckpt["config"])
+        return cls(ckpt.build_model().to(device), ckpt.normaliser, ckpt.inputs, ckpt.config)
 
     def prepare_depth(self, depth_mm: np.ndarray) -> np.ndarray:
         """(H, W) uint16 mm at the training camera's size -> (h, w) float32 ``p`` at the model's size."""

@@ -11,8 +11,8 @@ from typing import Any, Final, Optional
 from omegaconf import DictConfig
 
 from common.errors import ConfigError
-from train.checkpoint import LAST_NAME, POLICY_NAME, PRETRAIN_NAME, read_checkpoint
-from train.index import StageData, native_camera, stage_data
+from train.checkpoint import LAST_NAME, POLICY_NAME, PRETRAIN_NAME, Checkpoint, SeenDataset, read_checkpoint
+from train.index import TRAIN_SPLIT, StageData, native_camera, stage_data
 from train.inputs import PositionNormaliser, downscale_factors
 from train.model import ModelSpec
 
@@ -30,7 +30,8 @@ class RunData:
         skipped: {stage name: why it does not run}.
         native_hw: (height, width) of the shards' frames; max_range_m: their d_max.
         input_hw: model input size.
-        manifests: {dataset dir: manifest sha256} of every dataset read.
+        manifests: {dataset dir: manifest sha256} of every configured dataset (the resume check).
+        seen: the datasets (train split) of the stages that run, per stage (what a checkpoint records).
         boxes: (x_min, x_max, y_min, y_max) metres of every configured train-split trajectory
             (the coordinate normaliser's extent).
     """
@@ -42,6 +43,12 @@ class RunData:
     input_hw: tuple[int, int]
     manifests: dict[str, str]
     boxes: tuple[tuple[float, float, float, float], ...]
+
+    @property
+    def seen(self) -> tuple[SeenDataset, ...]:
+        return tuple(SeenDataset(stage=name, location=d.location, manifest_sha256=d.manifest_sha256, split=TRAIN_SPLIT,
+                                 split_seed=d.split_seed, test_fraction=d.test_fraction, scenes=d.scenes)
+                     for name, data in self.stages.items() for d in data.datasets)
 
 
 def _skip_reason(name: str, stage: Any, data: StageData) -> Optional[str]:
@@ -100,10 +107,10 @@ def model_spec(cfg: DictConfig, run: RunData) -> ModelSpec:
     return ModelSpec.from_config(cfg.model, int(cfg.data.frames), run.input_hw)
 
 
-def normaliser_for(run: RunData, resumed: Optional[dict[str, Any]]) -> PositionNormaliser:
+def normaliser_for(run: RunData, resumed: Optional[Checkpoint]) -> PositionNormaliser:
     """The resumed checkpoint's normaliser, else min/max over the run's coordinate bounds."""
     if resumed is not None:
-        return PositionNormaliser.from_dict(resumed["normaliser"])
+        return resumed.normaliser
     return PositionNormaliser.from_points(run.boxes)
 
 
@@ -127,7 +134,7 @@ def find_resume(cfg: DictConfig, out_dir: Path) -> Optional[Path]:
 
 def load_resume(
     path: Optional[Path], out_dir: Path, spec: ModelSpec, data_hash: str, copy_files: bool
-) -> Optional[dict[str, Any]]:
+) -> Optional[Checkpoint]:
     """Read the resume checkpoint; check it fits this run; bring its best files into this run dir.
 
     A checkpoint made from other data (manifest hashes) is resumed with a warning.
@@ -138,16 +145,17 @@ def load_resume(
     if path is None:
         return None
     ckpt = read_checkpoint(path)
-    if ckpt["model_spec"] != spec.to_dict():
-        raise ConfigError("resume", f"{path} holds a different network ({ckpt['model_spec']} vs {spec.to_dict()})")
-    if ckpt["data"]["hash"] != data_hash:
+    if ckpt.model_spec != spec:
+        raise ConfigError("resume", f"{path} holds a different network ({ckpt.model_spec.to_dict()} vs "
+                                    f"{spec.to_dict()})")
+    if ckpt.data_hash != data_hash:
         log.warning("resume: %s was trained on other data (manifests %s); continuing on the configured data",
-                    path, sorted(ckpt["data"]["manifests"]))
+                    path, sorted(ckpt.manifests))
     ckpt_dir = out_dir / CHECKPOINT_DIR
     if copy_files and path.parent.resolve() != ckpt_dir.resolve():
         ckpt_dir.mkdir(parents=True, exist_ok=True)
         for name in (PRETRAIN_NAME, POLICY_NAME):
             if (path.parent / name).is_file():
                 shutil.copy2(path.parent / name, ckpt_dir / name)
-    log.info("resuming from %s (%s, %d epoch(s) done)", path, ckpt["progress"]["stage"], ckpt["progress"]["epoch"])
+    log.info("resuming from %s (%s, %d epoch(s) done)", path, ckpt.progress["stage"], ckpt.progress["epoch"])
     return ckpt

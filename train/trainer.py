@@ -31,6 +31,8 @@ from train.checkpoint import (
     LAST_NAME,
     POLICY_NAME,
     PRETRAIN_NAME,
+    Checkpoint,
+    PolicyInputs,
     data_hash,
     optional_state,
     read_checkpoint,
@@ -122,14 +124,14 @@ class Trainer:
         self.normaliser = normaliser_for(self.run_data, self.resumed)
         self.model = DeepSocNav(self.spec).to(device)
         if self.resumed is not None:
-            self.model.load_state_dict(self.resumed["model"])
+            self.model.load_state_dict(self.resumed.model)
         self.net = DistributedDataParallel(self.model, device_ids=[device] if device.type == "cuda" else None) \
             if info.enabled else self.model
         self.amp = cfg.amp == "on" or (cfg.amp == "auto" and device.type == "cuda")
         self.params = LossParams(cfg.loss.k, cfg.loss.beta_m / self.run_data.max_range_m, cfg.loss.c)
         self.window_spec = WindowSpec(int(cfg.data.frames), bool(cfg.data.pad_start), self.run_data.input_hw,
                                       cfg.data.pool)
-        self.progress = dict(self.resumed["progress"]) if self.resumed else {
+        self.progress = dict(self.resumed.progress) if self.resumed else {
             "stage": STAGES[0], "epoch": 0, "stage_done": False, "completed_stages": [], "global_step": 0,
             "best_val": None, "best_epoch": -1}
         self.metrics = MetricsLog(out_dir if info.is_main else None)
@@ -181,9 +183,9 @@ class Trainer:
                                      weight_decay=self.cfg.optim.weight_decay)
         scaler = torch.amp.GradScaler("cuda") if self.amp and self.device.type == "cuda" else None
         if resuming:
-            optimizer.load_state_dict(self.resumed["optimizer"])
-            if scaler is not None and self.resumed.get("scaler"):
-                scaler.load_state_dict(self.resumed["scaler"])
+            optimizer.load_state_dict(self.resumed.optimizer)
+            if scaler is not None and self.resumed.scaler:
+                scaler.load_state_dict(self.resumed.scaler)
         log.info("%s: %d train / %d validation trajectories, %d epochs, lr %g", name, len(data.train),
                  len(data.val), stage.epochs, stage.lr)
         rates = []
@@ -207,7 +209,7 @@ class Trainer:
         """Fresh stage: reset progress; fine-tuning starts from the best pre-trained weights."""
         pretrained = self.ckpt_dir / PRETRAIN_NAME
         if name == "finetune" and "pretrain" in self.progress["completed_stages"]:
-            self.model.load_state_dict(read_checkpoint(pretrained, self.device)["model"])
+            self.model.load_state_dict(read_checkpoint(pretrained, self.device).model)
             log.info("finetune: starting from %s", pretrained)
         self.progress.update(stage=name, epoch=0, stage_done=False, best_val=None, best_epoch=-1)
 
@@ -273,23 +275,21 @@ class Trainer:
 
     # ---- files --------------------------------------------------------------------------------
 
-    def _payload(self, optimizer: Optional[torch.optim.Optimizer], scaler: Any) -> dict[str, Any]:
+    def _checkpoint(self, optimizer: Optional[torch.optim.Optimizer], scaler: Any) -> Checkpoint:
         run = self.run_data
-        return {
-            "model_spec": self.spec.to_dict(), "model": self.model.state_dict(),
-            "inputs": {"native_height_px": run.native_hw[0], "native_width_px": run.native_hw[1],
-                       "max_range_m": run.max_range_m, "pool": self.window_spec.pool, "frames": self.spec.frames,
-                       "pad_start": self.window_spec.pad_start},
-            "normaliser": self.normaliser.to_dict(),
-            "config": OmegaConf.to_container(self.cfg, resolve=True),
-            "data": {"manifests": dict(run.manifests), "hash": data_hash(run.manifests)},
-            "progress": {**self.progress, "completed_stages": list(self.progress["completed_stages"])},
-            "optimizer": optional_state(optimizer), "scaler": optional_state(scaler), "code_version": code_version(),
-        }
+        inputs = PolicyInputs(
+            frames=self.spec.frames, input_height_px=self.spec.in_height_px, input_width_px=self.spec.in_width_px,
+            native_height_px=run.native_hw[0], native_width_px=run.native_hw[1], max_range_m=run.max_range_m,
+            pool=self.window_spec.pool, pad_start=self.window_spec.pad_start)
+        return Checkpoint(
+            model_spec=self.spec, model=self.model.state_dict(), inputs=inputs, normaliser=self.normaliser,
+            config=OmegaConf.to_container(self.cfg, resolve=True), manifests=dict(run.manifests), seen=run.seen,
+            progress={**self.progress, "completed_stages": list(self.progress["completed_stages"])},
+            optimizer=optional_state(optimizer), scaler=optional_state(scaler), code_version=code_version())
 
     def _save(self, name: str, optimizer: Optional[torch.optim.Optimizer], scaler: Any) -> None:
         if self.info.is_main:
-            save_checkpoint(self.ckpt_dir / name, self._payload(optimizer, scaler))
+            save_checkpoint(self.ckpt_dir / name, self._checkpoint(optimizer, scaler))
 
     def _write_results(self, policy: Optional[Path]) -> None:
         results = {

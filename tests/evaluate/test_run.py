@@ -16,7 +16,7 @@ def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames:
     """An untrained DeepSocNav checkpoint in the trainer's format (random weights, tiny network)."""
     import torch
 
-    from train.checkpoint import save_checkpoint
+    from train.checkpoint import Checkpoint, PolicyInputs, save_checkpoint
     from train.inputs import PositionNormaliser
     from train.model import DeepSocNav, ModelSpec
 
@@ -26,12 +26,12 @@ def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames:
         conv_kernels=(3, 3), conv_strides=(2, 2), pool_grid=(2, 2), frame_mlp=(16,), pos_mlp=(8, 8),
         lstm_hidden=16, lstm_layers=1, velocity_mlp=(8,), depth_head=False,
     )
-    save_checkpoint(path, {
-        "model_spec": spec.to_dict(), "model": DeepSocNav(spec).state_dict(),
-        "inputs": {"native_height_px": height_px, "native_width_px": width_px, "max_range_m": 7.0, "pool": "mean",
-                   "frames": frames, "pad_start": True},
-        "normaliser": PositionNormaliser(-12.0, 16.0, -12.0, 22.0).to_dict(), "config": {},
-    })
+    inputs = PolicyInputs(frames=frames, input_height_px=spec.in_height_px, input_width_px=spec.in_width_px,
+                          native_height_px=height_px, native_width_px=width_px, max_range_m=7.0, pool="mean",
+                          pad_start=True)
+    save_checkpoint(path, Checkpoint(model_spec=spec, model=DeepSocNav(spec).state_dict(), inputs=inputs,
+                                     normaliser=PositionNormaliser(-12.0, 16.0, -12.0, 22.0), config={}, manifests={},
+                                     seen=()))
     return path
 
 

@@ -11,7 +11,14 @@ import pytest
 import torch
 
 from common.errors import InputFileError
-from train.checkpoint import build_model, load_policy_model, policy_inputs, read_checkpoint, save_checkpoint
+from train.checkpoint import (
+    Checkpoint,
+    PolicyInputs,
+    SeenDataset,
+    load_policy_model,
+    read_checkpoint,
+    save_checkpoint,
+)
 from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth
 from train.model import DeepSocNav, ModelSpec
 from train.policy import DeepSocNavPolicy, predict_velocity
@@ -22,16 +29,18 @@ SPEC = ModelSpec(frames=3, in_height_px=12, in_width_px=16, conv_channels=(4, 8)
 NORMALISER = PositionNormaliser(-3.0, 5.0, -10.0, 4.0)
 
 
-def _payload(model: DeepSocNav, optimizer: torch.optim.Optimizer | None = None) -> dict:
-    return {
-        "model_spec": SPEC.to_dict(), "model": model.state_dict(),
-        "inputs": {"native_height_px": 24, "native_width_px": 32, "max_range_m": 7.0, "pool": "mean", "frames": 3,
-                   "pad_start": True},
-        "normaliser": NORMALISER.to_dict(), "config": {"loss": {"k": 0.1}, "stages": {"pretrain": {"datasets": ["a"]}}},
-        "data": {"manifests": {"/x": "ab" * 32}, "hash": "cd" * 32},
-        "progress": {"stage": "finetune", "epoch": 2, "best_val": None},
-        "optimizer": None if optimizer is None else optimizer.state_dict(), "scaler": None,
-    }
+INPUTS = PolicyInputs(frames=3, input_height_px=12, input_width_px=16, native_height_px=24, native_width_px=32,
+                      max_range_m=7.0, pool="mean", pad_start=True)
+SEEN = (SeenDataset(stage="finetune", location="/x", manifest_sha256="ab" * 32, split="train", split_seed=0,
+                    test_fraction=0.1, scenes=("hotel",)),)
+
+
+def _record(model: DeepSocNav, optimizer: torch.optim.Optimizer | None = None) -> Checkpoint:
+    return Checkpoint(
+        model_spec=SPEC, model=model.state_dict(), inputs=INPUTS, normaliser=NORMALISER,
+        config={"loss": {"k": 0.1}, "stages": {"pretrain": {"datasets": ["a"]}}}, manifests={"/x": "ab" * 32},
+        seen=SEEN, progress={"stage": "finetune", "epoch": 2, "best_val": None},
+        optimizer=None if optimizer is None else optimizer.state_dict())
 
 
 def _trained(seed: int = 0) -> tuple[DeepSocNav, torch.optim.Optimizer]:
@@ -48,10 +57,10 @@ def _trained(seed: int = 0) -> tuple[DeepSocNav, torch.optim.Optimizer]:
 def test_round_trip_is_bit_exact_and_weights_only(tmp_path: Path) -> None:
     model, opt = _trained()
     path = tmp_path / "c.pt"
-    save_checkpoint(path, _payload(model, opt))
+    save_checkpoint(path, _record(model, opt))
     raw = torch.load(path, weights_only=True)  # raises on anything but tensors and plain types
     ckpt = read_checkpoint(path)
-    restored = build_model(ckpt)
+    restored = ckpt.build_model()
     for (name, a), (name_b, b) in zip(model.state_dict().items(), restored.state_dict().items()):
         assert name == name_b and a.dtype == b.dtype and torch.equal(a, b), name
     x, pg = torch.rand(3, 3, 12, 16), torch.rand(3, 3, 4)
@@ -61,13 +70,29 @@ def test_round_trip_is_bit_exact_and_weights_only(tmp_path: Path) -> None:
     opt2.load_state_dict(raw["optimizer"])
     for s1, s2 in zip(opt.state.values(), opt2.state.values()):
         assert all(torch.equal(s1[k], s2[k]) for k in ("exp_avg", "exp_avg_sq", "step"))
-    assert ckpt["normaliser"] == NORMALISER.to_dict() and ckpt["data"]["hash"] == "cd" * 32
+    assert ckpt.normaliser == NORMALISER and ckpt.inputs == INPUTS and ckpt.seen == SEEN
+    assert ckpt.progress == {"stage": "finetune", "epoch": 2, "best_val": None} and ckpt.model_spec == SPEC
+    assert raw["data"]["hash"] == ckpt.data_hash and raw["format_version"] == 2
+
+
+def test_version_1_files_load_with_unknown_seen_datasets(tmp_path: Path) -> None:
+    """Checkpoints written before ``data.seen`` existed still load; what they trained on is unknown."""
+    payload = _record(_trained()[0]).to_payload()
+    payload["format_version"] = 1
+    del payload["data"]["seen"]
+    torch.save(payload, tmp_path / "v1.pt")
+    ckpt = read_checkpoint(tmp_path / "v1.pt")
+    assert ckpt.seen is None and ckpt.inputs == INPUTS
+    payload["format_version"] = 3
+    torch.save(payload, tmp_path / "v3.pt")
+    with pytest.raises(InputFileError, match="format_version 3"):
+        read_checkpoint(tmp_path / "v3.pt")
 
 
 def test_foreign_or_torn_files_are_refused(tmp_path: Path) -> None:
     torn = tmp_path / "torn.pt"
     model, _ = _trained()
-    save_checkpoint(torn, _payload(model))
+    save_checkpoint(torn, _record(model))
     torn.write_bytes(torn.read_bytes()[:1000])
     with pytest.raises(InputFileError, match="torn.pt"):
         read_checkpoint(torn)
@@ -84,10 +109,10 @@ def test_foreign_or_torn_files_are_refused(tmp_path: Path) -> None:
 def test_policy_pads_history_like_training_and_matches_the_model(tmp_path: Path) -> None:
     model, _ = _trained(1)
     path = tmp_path / "policy.pt"
-    save_checkpoint(path, _payload(model))
+    save_checkpoint(path, _record(model))
     loaded, normaliser, cfg = load_policy_model(path)
     assert not loaded.training and normaliser == NORMALISER and cfg["loss"]["k"] == 0.1
-    inputs = policy_inputs(read_checkpoint(path))
+    inputs = read_checkpoint(path).inputs
     assert inputs.input_hw == (12, 16) and inputs.frames == 3 and inputs.max_range_m == 7.0
 
     policy = DeepSocNavPolicy.load(path)

@@ -76,8 +76,8 @@ def test_five_experiment_multirun(setup: tuple[Path, Path], tmp_path: Path) -> N
         assert any((job / "tb").iterdir())
     results = {e: json.loads((job / "results.json").read_text()) for e, job in out.items()}
     policies = {e: read_checkpoint(job / "checkpoints" / "policy.pt") for e, job in out.items()}
-    assert not policies["noAux"]["model_spec"]["depth_head"] and policies["full"]["model_spec"]["depth_head"]
-    assert policies["T1"]["model_spec"]["frames"] == 1 and policies["full"]["model_spec"]["frames"] == 10
+    assert not policies["noAux"].model_spec.depth_head and policies["full"].model_spec.depth_head
+    assert policies["T1"].model_spec.frames == 1 and policies["full"].model_spec.frames == 10
     assert results["noPreTrain"]["stages"]["pretrain"]["status"].startswith("skipped: disabled")
     assert not (out["noPreTrain"] / "checkpoints" / "pretrain.pt").exists()
     full_n = results["full"]["stages"]["pretrain"]["train_trajectories"]
@@ -103,7 +103,7 @@ def test_torchrun_two_processes_gloo(setup: tuple[Path, Path], tmp_path: Path) -
     assert results["world_size"] == 2 and results["finished"]
     assert results["stages"]["pretrain"]["status"] == results["stages"]["finetune"]["status"] == "done"
     ckpt = read_checkpoint(run_dir / "checkpoints" / "policy.pt")
-    assert ckpt["progress"]["stage"] == "finetune"
+    assert ckpt.progress["stage"] == "finetune"
     with open(run_dir / "metrics.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 3 and all(int(r["train_windows"]) % (4 * 2) == 0 for r in rows)  # whole batches x 2 ranks

@@ -35,10 +35,14 @@ def test_both_stages_write_every_output(train_cfg, tiny_root: Path, tmp_path: Pa
     ckpt = read_checkpoint(report.policy_path)
     torch.load(report.policy_path, weights_only=True)
     refs = [r for d in ("tiny-real", "tiny-synthetic") for r in scan_datasets([tiny_root / d], None, None)[0]]
-    assert ckpt["normaliser"] == PositionNormaliser.from_points(r.box_m for r in refs).to_dict()
-    assert set(ckpt["data"]["manifests"]) == {str(tiny_root / "tiny-real"), str(tiny_root / "tiny-synthetic")}
-    assert ckpt["config"]["stages"]["finetune"]["datasets"] == ["tiny-real"]
-    assert ckpt["progress"]["stage"] == "finetune" and ckpt["optimizer"] is None
+    assert ckpt.normaliser == PositionNormaliser.from_points(r.box_m for r in refs)
+    assert set(ckpt.manifests) == {str(tiny_root / "tiny-real"), str(tiny_root / "tiny-synthetic")}
+    assert ckpt.config["stages"]["finetune"]["datasets"] == ["tiny-real"]
+    assert ckpt.progress["stage"] == "finetune" and ckpt.optimizer is None
+    # It records what it trained on: the train split of each dataset of each stage that ran.
+    assert {(s.stage, Path(s.location).name, s.split, s.split_seed) for s in ckpt.seen} == {
+        ("pretrain", "tiny-synthetic", "train", 0), ("finetune", "tiny-real", "train", 0)}
+    assert {s.manifest_sha256 for s in ckpt.seen} == set(ckpt.manifests.values())
     results = json.loads((run / "results.json").read_text())
     assert results["stages"]["pretrain"]["status"] == results["stages"]["finetune"]["status"] == "done"
 
@@ -50,18 +54,18 @@ def _same(a: dict, b: dict, atol: float = 0.0) -> bool:
 def test_fine_tuning_starts_from_the_pretrained_weights(train_cfg, tmp_path: Path) -> None:
     ckpts = tmp_path / "run" / "checkpoints"
     train(train_cfg("stages.finetune.lr=1e-12"))  # fine-tuning barely moves the weights
-    pre, policy = read_checkpoint(ckpts / "pretrain.pt")["model"], read_checkpoint(ckpts / "policy.pt")["model"]
+    pre, policy = read_checkpoint(ckpts / "pretrain.pt").model, read_checkpoint(ckpts / "policy.pt").model
     assert _same(pre, policy, atol=1e-8) and not _same(pre, policy)
     fresh = train_cfg("stages.finetune.lr=1e-12", "experiment=noPreTrain", f"out_dir={tmp_path / 'fresh'}")
     train(fresh)
-    assert not _same(pre, read_checkpoint(tmp_path / "fresh" / "checkpoints" / "policy.pt")["model"], atol=1e-3)
+    assert not _same(pre, read_checkpoint(tmp_path / "fresh" / "checkpoints" / "policy.pt").model, atol=1e-3)
 
 
 def test_pretraining_only_makes_the_policy_the_pretrained_model(train_cfg, tmp_path: Path) -> None:
     report = train(train_cfg("stages.finetune.epochs=0"))
     assert report.stages["finetune"]["status"] == "skipped: stages.finetune.epochs=0"
     ckpts = tmp_path / "run" / "checkpoints"
-    assert _same(read_checkpoint(ckpts / "pretrain.pt")["model"], read_checkpoint(ckpts / "policy.pt")["model"])
+    assert _same(read_checkpoint(ckpts / "pretrain.pt").model, read_checkpoint(ckpts / "policy.pt").model)
 
 
 def test_missing_synthetic_data_skips_pretraining_loudly(train_cfg, caplog) -> None:
@@ -94,8 +98,8 @@ def test_interrupted_and_resumed_equals_uninterrupted(train_cfg, tmp_path: Path)
     assert not first.finished and not (tmp_path / "run" / "checkpoints" / "policy.pt").exists()
     train(train_cfg(*stages, "stop_after_epochs=2", "resume=auto"))  # ends exactly at the stage boundary
     train(train_cfg(*stages, "resume=auto"))
-    a = read_checkpoint(straight.policy_path)["model"]
-    b = read_checkpoint(tmp_path / "run" / "checkpoints" / "policy.pt")["model"]
+    a = read_checkpoint(straight.policy_path).model
+    b = read_checkpoint(tmp_path / "run" / "checkpoints" / "policy.pt").model
     assert all(torch.equal(a[k], b[k]) for k in a)
     assert [r["train_loss"] for r in _rows(tmp_path / "run")] == [r["train_loss"] for r in _rows(tmp_path / "straight")]
 
