@@ -5,6 +5,7 @@
     python -m bench.run --only full                   # full Hotel + ETH runs (minutes)
     python -m bench.run --only synthetic              # 3,000 synthetic agents simulated on eth and hotel
     python -m bench.run --quick --out /tmp/b.md       # tiny sizes, a few seconds (smoke test)
+    python -m bench.run --only trainer --trainer-data-root outputs/datasets   # trainer vs --trainer-baseline
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from common.paths import REPO_ROOT
 
 log = logging.getLogger("bench.run")
 DEFAULT = ("hotel", "crowd", "scaling", "synthetic", "loader", "train", "evaluate")
-CHOICES = (*DEFAULT, "full")
+CHOICES = (*DEFAULT, "full", "trainer")
 QUICK_CAMERA = ("camera.width_px=64", "camera.height_px=48")
 
 
@@ -41,6 +42,11 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     parser.add_argument("--synthetic-scenes", nargs="+", default=["eth", "hotel"], help="scenes of the synthetic run")
     parser.add_argument("--full-scenes", nargs="+", default=["hotel", "eth"], help="scenes of the full runs")
     parser.add_argument("--workers", type=int, default=2, help="workers of the full runs")
+    parser.add_argument("--trainer-baseline", default="195ab7c", help="revision the trainer is compared with")
+    parser.add_argument("--trainer-data-root", type=Path, default=REPO_ROOT / "outputs" / "datasets",
+                        help="where hotel-real and eth-real are (factory runs' default out_dir names)")
+    parser.add_argument("--trainer-trajectories", type=int, default=150, help="fine-tuning budget of each run")
+    parser.add_argument("--trainer-rounds", type=int, default=2, help="baseline/current pairs")
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "BENCHMARKS.md", help="markdown file to update")
     parser.add_argument("--no-write", action="store_true", help="print the sections instead of writing them")
     return parser.parse_args(argv)
@@ -48,7 +54,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 def benchmarks(args: argparse.Namespace) -> dict[str, Callable[[], Section]]:
     """Name -> function() -> Section, sized by the arguments."""
-    from bench import render, scaling, synthetic, workloads
+    from bench import render, scaling, synthetic, trainer, workloads
 
     camera = list(QUICK_CAMERA) if args.quick else []
     hotel_units = 1 if args.quick else args.hotel_units
@@ -73,6 +79,8 @@ def benchmarks(args: argparse.Namespace) -> dict[str, Callable[[], Section]]:
         "scaling": lambda: scaling.scaling_section(slice_overrides),
         "synthetic": lambda: synthetic.synthetic_section(args.synthetic_scenes, trajectories),
         "full": lambda: scaling.full_section(args.full_scenes, args.workers, camera),
+        "trainer": lambda: trainer.trainer_section(args.trainer_baseline, args.trainer_data_root.resolve(),
+                                                   args.trainer_trajectories, args.trainer_rounds),
     }
     for entry in pending.ENTRIES:
         table[entry.name] = lambda e=entry: pending.section(e, args.quick)

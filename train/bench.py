@@ -6,8 +6,10 @@
 
 *Loader*: windows/s delivered by the real DataLoader (shards -> decode -> downscale -> windows
 -> batches) for the fine-tuning stage's train split, nothing else running in the process.
-*Model*: training windows/s (forward + backward + Adam step) on random batches of the configured
-input size, T and batch size, with the trainer's thread setting. The loader keeps training
+*Model*: training windows/s of the trainer's step (forward + backward + clipping + Adam) on real
+packed batches of the configured input size, T, batch size and run length, with the trainer's
+thread setting (batches read beforehand: no loading timed). The trainer end to end, against an
+earlier revision: ``python -m bench.run --only trainer`` (bench/trainer.py). The loader keeps training
 input-bound-free when ``loader / model >= 2``.
 """
 
@@ -18,6 +20,7 @@ import os
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # as train.run does (see there), before torch loads
 
 import argparse  # noqa: E402
+import itertools  # noqa: E402
 import logging  # noqa: E402
 import tempfile  # noqa: E402
 import time  # noqa: E402
@@ -31,7 +34,7 @@ from common.paths import compose_config  # noqa: E402
 from train.config import register_configs, validate_train_config  # noqa: E402
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch  # noqa: E402
 from train.distributed import DistInfo, set_threads  # noqa: E402
-from train.loss import deepsocnav_loss  # noqa: E402
+from train.loop import LossParams, batch_loss  # noqa: E402
 from train.model import DeepSocNav  # noqa: E402
 from train.setup import index_run, model_spec, normaliser_for  # noqa: E402
 
@@ -51,8 +54,9 @@ def loader_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
     spec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
     plan = plan_epoch(data.train, spec, epoch=0, seed=cfg.seed, stride=cfg.data.train_stride, shuffle=True,
                       world_size=1, workers=cfg.data.workers, batch_size=cfg.data.batch_size, drop_last=True)
-    stream = WindowStream(plan, 0, spec, normaliser_for(run, None), cfg.data.shuffle_pool, cfg.seed, 0)
-    loader = make_loader(stream, cfg.data.batch_size, cfg.data.workers, True, False, cfg.data.prefetch_batches)
+    stream = WindowStream(plan, 0, spec, normaliser_for(run, None), cfg.data.shuffle_pool, cfg.seed, 0,
+                          run_length=cfg.data.run_length)
+    loader = make_loader(stream, cfg.data.workers, False, cfg.data.prefetch_batches)
     it = iter(loader)
     start_first = time.perf_counter()
     next(it)
@@ -68,32 +72,38 @@ def loader_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
 
 
 def model_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
-    """Training windows/s of the configured model on random inputs (after 3 warm-up steps)."""
+    """Training windows/s of the trainer's step (forward + backward + clipping + fused Adam) on real packed
+    batches of the fine-tuning split, read once beforehand (so no loading is timed; 3 warm-up steps)."""
     threads = set_threads(cfg.threads, DistInfo())
     run = index_run(cfg)
-    spec = model_spec(cfg, run)
-    model = DeepSocNav(spec)
-    opt = torch.optim.Adam(model.parameters(), lr=1e-4)
-    b, (h, w) = cfg.data.batch_size, run.input_hw
-    depth, pos = torch.rand(b, spec.frames, h, w), torch.rand(b, spec.frames, 4)
-    nxt, vel, min_p = torch.rand(b, h, w), torch.randn(b, 2), torch.rand(b)
+    spec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
+    plan = plan_epoch(run.stages["finetune"].train, spec, epoch=0, seed=cfg.seed, stride=cfg.data.train_stride,
+                      shuffle=True, world_size=1, workers=0, batch_size=cfg.data.batch_size, drop_last=True)
+    stream = WindowStream(plan, 0, spec, normaliser_for(run, None), cfg.data.shuffle_pool, cfg.seed, 0,
+                          run_length=cfg.data.run_length)
+    batches = list(itertools.islice(make_loader(stream, 0, False, cfg.data.prefetch_batches), 16))
+    model = DeepSocNav(model_spec(cfg, run))
+    opt = torch.optim.Adam(model.parameters(), lr=1e-4, fused=True)
+    params = LossParams(cfg.loss.k, cfg.loss.beta_m / run.max_range_m, cfg.loss.c, cfg.loss.depth_reduction)
+    device = torch.device("cpu")
 
-    def step() -> None:
-        out = model(depth, pos)
-        loss = deepsocnav_loss(out["velocity"], vel, out["next_depth"], nxt, min_p, cfg.loss.k, 0.07, cfg.loss.c)
-        opt.zero_grad()
-        loss.total.backward()
+    def step(batch: dict[str, torch.Tensor]) -> None:
+        opt.zero_grad(set_to_none=True)
+        batch_loss(model, batch, params, device, amp=False).total.backward()
+        torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0, foreach=True)
         opt.step()
 
-    for _ in range(3):
-        step()
+    for batch in batches[:3]:
+        step(batch)
     steps, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
-        step()
+        step(batches[steps % len(batches)])
         steps += 1
     elapsed = time.perf_counter() - start
-    return {"model_windows_per_s": steps * b / elapsed, "steps": steps, "threads": threads, "frames": spec.frames,
-            "input_hw": run.input_hw, "depth_head": spec.depth_head, "batch_size": b}
+    frames = sum(len(b["frames"]) for b in batches) / len(batches)
+    return {"model_windows_per_s": steps * cfg.data.batch_size / elapsed, "steps": steps, "threads": threads,
+            "frames": cfg.data.frames, "input_hw": run.input_hw, "depth_head": cfg.model.depth_head,
+            "batch_size": cfg.data.batch_size, "run_length": cfg.data.run_length, "frames_per_batch": frames}
 
 
 def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:

@@ -16,6 +16,7 @@ from hydra.core.config_store import ConfigStore
 
 from common.errors import ConfigError
 
+DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")  # how input frames are downscaled (block mean or block min)
 
 
@@ -52,6 +53,7 @@ class DataConfig:
     batch_size: int = 32
     workers: int = 2  # DataLoader worker processes per rank
     shuffle_pool: int = 64  # trajectories each worker holds while drawing random windows
+    run_length: int = 8  # consecutive windows of one pedestrian drawn together (they share frames in a batch)
     train_stride: int = 1  # an epoch uses every k-th window end of each trajectory (random phase per epoch)
     val_stride: int = 1
     val_fraction: float = 0.1  # of train-split trajectories held out for validation (paper: 1/10)
@@ -68,6 +70,7 @@ class LossConfig:
     # vertical FOV), so beta must sit below that to mean "something close": 0.5 m is closer than the
     # floor's nearest visible point and marks 28% of Hotel frames (measured; see train/loss.py).
     beta_m: float = 0.5
+    depth_reduction: str = "mean"  # over the image's pixels: sum (the paper's eq. 3) | mean (k independent of size)
 
 
 @dataclass
@@ -152,6 +155,7 @@ def _validate_data(d: Any) -> None:
     _check(d.batch_size >= 1, "data.batch_size", f"must be >= 1, got {d.batch_size}")
     _check(d.workers >= 0, "data.workers", f"must be >= 0, got {d.workers}")
     _check(d.shuffle_pool >= 1, "data.shuffle_pool", f"must be >= 1, got {d.shuffle_pool}")
+    _check(d.run_length >= 1, "data.run_length", f"must be >= 1, got {d.run_length}")
     _check(d.train_stride >= 1, "data.train_stride", f"must be >= 1, got {d.train_stride}")
     _check(d.val_stride >= 1, "data.val_stride", f"must be >= 1, got {d.val_stride}")
     _check(0 <= d.val_fraction < 1, "data.val_fraction", f"must be in [0, 1), got {d.val_fraction}")
@@ -164,6 +168,8 @@ def validate_train_config(cfg: Any) -> None:
     _check(cfg.loss.k >= 0, "loss.k", f"must be >= 0, got {cfg.loss.k}")
     _check(cfg.loss.c > 0, "loss.c", f"must be > 0, got {cfg.loss.c}")
     _check(cfg.loss.beta_m > 0, "loss.beta_m", f"must be > 0, got {cfg.loss.beta_m}")
+    _check(cfg.loss.depth_reduction in DEPTH_REDUCTIONS, "loss.depth_reduction",
+           f"must be one of {'|'.join(DEPTH_REDUCTIONS)}, got {cfg.loss.depth_reduction!r}")
     for name in ("pretrain", "finetune"):
         stage = cfg.stages[name]
         _check(0 < stage.fraction <= 1, f"stages.{name}.fraction", f"must be in (0, 1], got {stage.fraction}")

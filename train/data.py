@@ -8,7 +8,8 @@ only the shards its chunk touches, through ``webdataset`` (``SimpleShardList`` -
 ``tarfile_to_samples`` -> key filter -> decode -> windows; shards at fsspec URLs are opened with
 ``fsspec.open(url, "rb")``), and decodes only its own trajectories,
 so shards are split across ranks and loader workers even when there are fewer shards than
-consumers. Every rank runs the same number of optimiser steps (:attr:`EpochPlan.steps`), computed
+consumers. A consumer yields whole batches of ``batch_size`` windows packed with shared frames
+(:func:`train.windows.pack_batch`), drawn in runs of ``run_length`` consecutive windows of one pedestrian. Every rank runs the same number of optimiser steps (:attr:`EpochPlan.steps`), computed
 from the plan, so DDP ranks never wait for one another at the end of an epoch.
 """
 
@@ -30,7 +31,7 @@ from common.storage import is_remote, open_binary
 from factory.dataset.samples import DEPTH_EXT, META_EXT, decode_sample
 from train.index import TrajectoryRef, unit_hash
 from train.inputs import PositionNormaliser
-from train.windows import Window, ordered_windows, pooled_windows, trajectory_arrays, window_ends
+from train.windows import Batch, batches, ordered_windows, pooled_windows, trajectory_arrays, window_ends
 
 
 @dataclass(frozen=True)
@@ -131,25 +132,28 @@ def plan_epoch(
 
 
 class WindowStream(IterableDataset):
-    """Windows of one rank's share of an :class:`EpochPlan`; each DataLoader worker streams its chunk.
+    """Batches of one rank's share of an :class:`EpochPlan`; each DataLoader worker streams its chunk.
 
     Args:
-        plan: the epoch plan.
+        plan: the epoch plan (its ``batch_size`` windows per batch).
         rank: this process's rank.
         spec: window formation.
         normaliser: coordinate normalisation.
         shuffle_pool: trajectories held for shuffling; ``0`` = ordered windows (validation).
         seed: shuffle seed (combined with the epoch, rank and worker).
         epoch: epoch number.
+        run_length: consecutive windows of one pedestrian drawn together (shuffled streams only).
+        drop_last: drop each worker's last partial batch (training).
     """
 
     def __init__(
         self, plan: EpochPlan, rank: int, spec: WindowSpec, normaliser: PositionNormaliser,
-        shuffle_pool: int, seed: int, epoch: int,
+        shuffle_pool: int, seed: int, epoch: int, run_length: int = 1, drop_last: bool = True,
     ) -> None:
         super().__init__()
         self.plan, self.rank, self.spec, self.normaliser = plan, rank, spec, normaliser
         self.shuffle_pool, self.seed, self.epoch = shuffle_pool, seed, epoch
+        self.run_length, self.drop_last = run_length, drop_last
 
     def chunk(self, worker: int) -> tuple[Planned, ...]:
         return self.plan.chunks[self.rank][worker]
@@ -169,7 +173,7 @@ class WindowStream(IterableDataset):
             arrays = trajectory_arrays(traj, self.normaliser, self.spec.input_hw, self.spec.pool)
             yield arrays, wanted[sample["__key__"]].ends
 
-    def __iter__(self) -> Iterator[Window]:
+    def __iter__(self) -> Iterator[Batch]:
         info = get_worker_info()
         worker = info.id if info is not None else 0
         chunk = self.chunk(worker)
@@ -177,9 +181,11 @@ class WindowStream(IterableDataset):
             return iter(())
         items = self._trajectories(chunk)
         if self.shuffle_pool == 0:
-            return ordered_windows(items, self.spec.frames)
-        rng = np.random.default_rng([self.seed, self.epoch, self.rank, worker])
-        return pooled_windows(items, self.spec.frames, self.shuffle_pool, rng)
+            windows = ordered_windows(items)
+        else:
+            rng = np.random.default_rng([self.seed, self.epoch, self.rank, worker])
+            windows = pooled_windows(items, self.shuffle_pool, rng, self.run_length)
+        return batches(windows, self.spec.frames, self.plan.batch_size, self.drop_last)
 
 
 def _fsspec_streams(shards: Iterable[dict]) -> Iterator[dict]:
@@ -209,13 +215,12 @@ def loader_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context("forkserver")
 
 
-def make_loader(stream: WindowStream, batch_size: int, workers: int, drop_last: bool, pin_memory: bool,
-                prefetch_batches: int) -> DataLoader:
-    """A DataLoader over a :class:`WindowStream` (batches are dicts of stacked tensors)."""
+def make_loader(stream: WindowStream, workers: int, pin_memory: bool, prefetch_batches: int) -> DataLoader:
+    """A DataLoader over a :class:`WindowStream` (its batches, dicts of arrays, become dicts of tensors)."""
     if workers > len(stream.plan.chunks[stream.rank]):
         raise ValueError("plan has fewer worker chunks than loader workers")
     return DataLoader(
-        stream, batch_size=batch_size, num_workers=workers, drop_last=drop_last, pin_memory=pin_memory,
+        stream, batch_size=None, num_workers=workers, pin_memory=pin_memory,
         worker_init_fn=_init_worker if workers else None,
         prefetch_factor=prefetch_batches if workers else None, persistent_workers=False,
         multiprocessing_context=loader_context() if workers else None,

@@ -14,16 +14,17 @@ from tqdm import tqdm
 
 from train.loss import LossTerms, deepsocnav_loss
 
-BATCH_KEYS: Final = ("depth", "pos_goal", "next_depth", "velocity", "min_p")  # the tensors a step uses
+BATCH_KEYS: Final = ("frames", "index", "next_index", "pos_goal", "velocity", "min_p")  # what a step uses
 
 
 @dataclass(frozen=True)
 class LossParams:
-    """``k``, ``beta`` (p units) and ``c`` of :func:`train.loss.deepsocnav_loss`."""
+    """``k``, ``beta`` (p units), ``c`` and the depth term's pixel reduction of :func:`train.loss.deepsocnav_loss`."""
 
     k: float
     beta: float
     c: float
+    depth_reduction: str = "mean"
 
 
 @dataclass
@@ -63,12 +64,12 @@ def autocast_context(device: torch.device, enabled: bool) -> contextlib.Abstract
 
 def batch_loss(model: nn.Module, batch: dict[str, torch.Tensor], params: LossParams, device: torch.device,
                amp: bool) -> LossTerms:
-    """Forward one batch and compute its loss terms."""
+    """Forward one packed batch (:func:`train.windows.pack_batch`) and compute its loss terms."""
     b = {k: batch[k].to(device, non_blocking=True) for k in BATCH_KEYS}
     with autocast_context(device, amp):
-        out = model(b["depth"], b["pos_goal"])
-    return deepsocnav_loss(out["velocity"], b["velocity"], out["next_depth"], b["next_depth"], b["min_p"],
-                           params.k, params.beta, params.c)
+        out = model(b["frames"], b["pos_goal"], b["index"])
+    return deepsocnav_loss(out["velocity"], b["velocity"], out["next_depth"], b["frames"][b["next_index"]],
+                           b["min_p"], params.k, params.beta, params.c, params.depth_reduction)
 
 
 def train_epoch(
@@ -96,7 +97,7 @@ def train_epoch(
         else:
             terms.total.backward()
         if grad_clip_norm is not None:
-            nn.utils.clip_grad_norm_(model.parameters(), grad_clip_norm)
+            nn.utils.clip_grad_norm_(model.parameters(), grad_clip_norm, foreach=True)
         if scaler is not None:
             scaler.step(optimizer)
             scaler.update()

@@ -1,11 +1,14 @@
 """The DeepSocNav loss (paper eqs. 3-4): ``L = Lv + k LD``, near-obstacle windows weighted ``c``.
 
-``Lv = mean_b w_b ||v_{t+1} - v̂_{t+1}||²`` (m²/s²) and
-``LD = mean_b w_b mean_pixels (D_{t+1} - D̂_{t+1})²`` (``p`` units), with ``w_b = c`` if
-``min(p_t) < beta`` else 1, where ``t`` is the window's last input frame and ``min(p_t)`` is taken
-over the native-resolution frame (``min_depth_m / d_max``). The paper writes sums; the batch
-mean keeps the learning rate independent of the batch size and the pixel mean keeps ``k``
-independent of the input resolution.
+``Lv = mean_b w_b ||v_{t+1} - v̂_{t+1}||²`` (m²/s²) and ``LD = mean_b w_b R_pixels (D_{t+1} - D̂_{t+1})²``
+(``p`` units), with ``w_b = c`` if ``min(p_t) < beta`` else 1, where ``t`` is the window's last input
+frame and ``min(p_t)`` is taken over the native-resolution frame (``min_depth_m / d_max``).
+
+``R`` is ``loss.depth_reduction``: ``sum`` is the paper's eq. 3, the squared norm
+``||D_{t+1} - D̂_{t+1}||²`` over the image at the trained resolution (so ``k LD`` grows with the pixel
+count: 4,800 pixels at 80x60); ``mean`` divides it by the pixel count (``k`` then does not depend on the
+input size, and the depth term is ~1% of ``L`` at k = 0.1). The paper writes a sum over the batch
+too; the batch mean keeps the learning rate independent of the batch size.
 
 Choice of beta: a level camera at 1.6 m eye height with a 122 deg vertical FOV always sees the floor
 at 0.884 m or nearer (its bottom row), so ``min(p_t)`` never exceeds 0.884 / 7 = 0.126; beta must be
@@ -48,7 +51,7 @@ def close_weight(min_p: torch.Tensor, beta: float, c: float) -> torch.Tensor:
 
 def deepsocnav_loss(
     velocity_pred: torch.Tensor, velocity: torch.Tensor, depth_pred: Optional[torch.Tensor],
-    next_depth: torch.Tensor, min_p: torch.Tensor, k: float, beta: float, c: float,
+    next_depth: torch.Tensor, min_p: torch.Tensor, k: float, beta: float, c: float, depth_reduction: str = "mean",
 ) -> LossTerms:
     """The weighted loss of one batch (computed in float32 even under autocast).
 
@@ -58,11 +61,14 @@ def deepsocnav_loss(
         next_depth: (B, H, W) true ``D_{t+1}``.
         min_p: (B,) ``min(p_t)``.
         k, beta, c: loss weight of ``LD``, closeness threshold (``p`` units), close weight.
+        depth_reduction: ``sum`` (eq. 3) or ``mean`` over each image's pixels.
     """
     w = close_weight(min_p, beta, c)
     lv = (w * (velocity_pred.float() - velocity.float()).pow(2).sum(dim=1)).mean()
     if depth_pred is None:
         ld = torch.zeros((), device=lv.device)
     else:
-        ld = (w * (depth_pred.float() - next_depth.float()).pow(2).mean(dim=(1, 2))).mean()
+        squared = (depth_pred.float() - next_depth.float()).pow(2)
+        per_image = squared.sum(dim=(1, 2)) if depth_reduction == "sum" else squared.mean(dim=(1, 2))
+        ld = (w * per_image).mean()
     return LossTerms(total=lv + k * ld, velocity=lv, depth=ld)

@@ -6,6 +6,19 @@ an LSTM. Its last hidden state (top layer, last step) feeds head 1, an MLP predi
 ``v_{t+1} = (vx, vy)`` in m/s, and head 2, a decoder predicting the next depth frame
 ``D_{t+1}`` (normalised ``p``) at the input resolution. Every size is configurable
 (:class:`ModelSpec`); ``depth_head=False`` builds no decoder at all (the noAux ablation).
+
+Speed without changing the function (measured in BENCHMARKS.md, checked against the plain
+formulation in tests/train/test_model.py):
+
+- overlapping windows of one trajectory share frames, so the training batch carries each distinct
+  frame once (``frames`` (U, H, W) + ``index`` (B, T)) and the CNN + MLP runs once per frame, not
+  once per (window, step);
+- convolutions run in ``channels_last`` (oneDNN's fast layout on CPU);
+- the first, single-channel stride-2 convolution runs as a stride-1 convolution over the 2x2
+  space-to-depth rearranged frame (:func:`space_to_depth_conv`), 3-4x faster on a CPU;
+- each decoder stage "nearest 2x upsampling + 3x3 conv" is computed as one 2x2 conv with four
+  output phases on the low-resolution grid, interleaved afterwards (:func:`upsample_conv`): the same
+  weights and the same result, 2.25x fewer multiply-adds and no upsampled intermediate.
 """
 
 from __future__ import annotations
@@ -15,6 +28,7 @@ from dataclasses import asdict, dataclass
 from typing import Any, Optional
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 POS_GOAL_FEATURES = 4  # (x, y, Gx, Gy), normalised (train.inputs.PositionNormaliser)
@@ -83,6 +97,38 @@ def mlp(in_dim: int, widths: tuple[int, ...], last_activation: bool = True) -> n
     return nn.Sequential(*layers)
 
 
+def space_to_depth_conv(x: torch.Tensor, conv: nn.Conv2d) -> torch.Tensor:
+    """``conv(x)`` for a stride-2 conv with an odd kernel and padding ``k // 2``, computed as a stride-1
+    conv on the 2x2 space-to-depth input (``pixel_unshuffle``): the same sums, in a shape oneDNN runs
+    well when ``x`` has a single channel.
+
+    Kernel row ``r = dy + p`` (``dy`` in ``[-p, p]``) reads input row ``2i + dy = 2(i + m) + a``, i.e.
+    row ``i + m`` of phase ``a`` of the rearranged input; taps that fall outside the kernel are zero.
+
+    Args:
+        x: (N, C, H, W) with H and W even.
+        conv: stride 2, odd kernel ``k``, padding ``k // 2``.
+
+    Returns:
+        (N, C_out, H/2, W/2), equal to ``conv(x)`` up to float rounding.
+    """
+    c_out, c_in, k, _ = conv.weight.shape
+    pad = k // 2
+    m_lo, m_hi = -((pad + 1) // 2), (k - 1 - pad) // 2  # floor(-p/2), floor((k-1-p)/2)
+    taps = m_hi - m_lo + 1
+    shift = 2 * m_lo + pad  # 0, or -1 when the first phase-0 row lies before the kernel
+    weight = F.pad(conv.weight, (-shift, 2 * taps - k + shift) * 2)  # (C_out, C_in, 2 taps, 2 taps)
+    weight = weight.view(c_out, c_in, taps, 2, taps, 2).permute(0, 1, 3, 5, 2, 4).reshape(c_out, 4 * c_in, taps, taps)
+    rearranged = F.pixel_unshuffle(x, 2).contiguous(memory_format=torch.channels_last)
+    return F.conv2d(F.pad(rearranged, (-m_lo, m_hi, -m_lo, m_hi)), weight, conv.bias)
+
+
+def _space_to_depth_applies(conv: nn.Module, x: torch.Tensor) -> bool:
+    return (isinstance(conv, nn.Conv2d) and conv.in_channels == 1 and conv.stride == (2, 2)
+            and conv.kernel_size[0] == conv.kernel_size[1] and conv.kernel_size[0] % 2 == 1
+            and conv.padding == (conv.kernel_size[0] // 2,) * 2 and x.shape[-2] % 2 == 0 and x.shape[-1] % 2 == 0)
+
+
 class FrameEncoder(nn.Module):
     """Shared CNN + MLP: (N, 1, H, W) normalised depth -> (N, frame_mlp[-1]) embedding."""
 
@@ -98,14 +144,57 @@ class FrameEncoder(nn.Module):
         self.mlp = mlp(channels * spec.pool_grid[0] * spec.pool_grid[1], spec.frame_mlp)
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
-        return self.mlp(self.cnn(frames).flatten(1))
+        first, rest = self.cnn[0], self.cnn[1:]
+        x = frames.contiguous(memory_format=torch.channels_last)
+        x = space_to_depth_conv(x, first) if _space_to_depth_applies(first, x) else first(x)
+        return self.mlp(rest(x).flatten(1))
+
+
+def phase_kernels(weight: torch.Tensor) -> torch.Tensor:
+    """A 3x3 kernel applied after nearest 2x upsampling, as four 2x2 kernels on the source grid.
+
+    Output pixel ``(2i + a, 2j + b)`` of "upsample, then 3x3 conv (padding 1)" reads source rows
+    ``(i-1, i)`` with weights ``(w0, w1 + w2)`` when ``a = 0`` and rows ``(i, i+1)`` with
+    ``(w0 + w1, w2)`` when ``a = 1``; columns likewise with ``b``.
+
+    Args:
+        weight: (C_out, C_in, 3, 3).
+
+    Returns:
+        (4 C_out, C_in, 2, 2): phases (a, b) = (0, 0), (0, 1), (1, 0), (1, 1), C_out channels each.
+    """
+    w0, w1, w2 = weight[:, :, 0], weight[:, :, 1], weight[:, :, 2]
+    rows = (torch.stack([w0, w1 + w2], dim=2), torch.stack([w0 + w1, w2], dim=2))  # (C_out, C_in, 2, 3)
+    phases = [torch.stack(cols, dim=3) for r in rows
+              for cols in ((r[..., 0], r[..., 1] + r[..., 2]), (r[..., 0] + r[..., 1], r[..., 2]))]
+    return torch.cat(phases, dim=0)
+
+
+def upsample_conv(x: torch.Tensor, conv: nn.Conv2d) -> torch.Tensor:
+    """``conv(nearest_upsample_2x(x))`` for a 3x3, padding-1 ``conv``, without the upsampled tensor.
+
+    Args:
+        x: (N, C_in, H, W).
+        conv: 3x3 convolution, stride 1, padding 1.
+
+    Returns:
+        (N, C_out, 2H, 2W), equal to the upsample-then-convolve result up to float rounding.
+    """
+    n, _, h, w = x.shape
+    c_out = conv.out_channels
+    bias = None if conv.bias is None else conv.bias.repeat(4)
+    y = F.conv2d(x, phase_kernels(conv.weight), bias, padding=1).view(n, 2, 2, c_out, h + 1, w + 1)
+    # Phase (a, b) of output (i, j) sits at y[:, a, b, :, i + a, j + b]; interleave to (N, C, H, 2, W, 2).
+    rows = [torch.stack([y[:, a, b, :, a:a + h, b:b + w] for b in (0, 1)], dim=-1) for a in (0, 1)]
+    return torch.stack(rows, dim=3).reshape(n, c_out, 2 * h, 2 * w)
 
 
 class DepthDecoder(nn.Module):
     """Head 2: LSTM state (B, hidden) -> next depth frame (B, H, W), ``p`` in [0, 1].
 
     A linear layer makes a (C0, ceil(H/2^n), ceil(W/2^n)) grid; n stages of 2x nearest upsampling +
-    3x3 conv follow; the result is cropped to (H, W).
+    3x3 conv follow (ReLU between stages; computed by :func:`upsample_conv`); the result is cropped
+    to (H, W).
     """
 
     def __init__(self, spec: ModelSpec) -> None:
@@ -116,19 +205,28 @@ class DepthDecoder(nn.Module):
         first = spec.decoder_channels[0]
         cells = first * self.base[0] * self.base[1]
         self.project = nn.Sequential(nn.Linear(spec.lstm_hidden, cells), nn.ReLU(inplace=True))
-        stages: list[nn.Module] = []
         outs = (*spec.decoder_channels[1:], 1)
-        for i, (c_in, c_out) in enumerate(zip(spec.decoder_channels, outs)):
-            stages += [nn.Upsample(scale_factor=2, mode="nearest"), nn.Conv2d(c_in, c_out, 3, padding=1)]
-            if i < len(outs) - 1:
-                stages.append(nn.ReLU(inplace=True))
-        self.stages = nn.Sequential(*stages)
+        self.stages = nn.ModuleList(nn.Conv2d(c_in, c_out, 3, padding=1) for c_in, c_out in
+                                    zip(spec.decoder_channels, outs))
         self.first = first
 
+    def _load_from_state_dict(self, state_dict: dict[str, Any], prefix: str, *args: Any) -> None:
+        """Also read checkpoints of the first layout (``nn.Sequential`` of Upsample, Conv, ReLU: the
+        conv of stage ``i`` was ``stages.{3 i + 1}``)."""
+        for i in range(len(self.stages)):
+            for name in ("weight", "bias"):
+                old, new = f"{prefix}stages.{3 * i + 1}.{name}", f"{prefix}stages.{i}.{name}"
+                if old in state_dict and new not in state_dict:
+                    state_dict[new] = state_dict.pop(old)
+        super()._load_from_state_dict(state_dict, prefix, *args)
+
     def forward(self, state: torch.Tensor) -> torch.Tensor:
-        grid = self.project(state).view(-1, self.first, *self.base)
-        logits = self.stages(grid)[:, 0, : self.out_hw[0], : self.out_hw[1]]
-        return torch.sigmoid(logits)
+        x = self.project(state).view(-1, self.first, *self.base).contiguous(memory_format=torch.channels_last)
+        for i, conv in enumerate(self.stages):
+            x = upsample_conv(x, conv)
+            if i < len(self.stages) - 1:
+                x = torch.relu(x)
+        return torch.sigmoid(x[:, 0, : self.out_hw[0], : self.out_hw[1]])
 
 
 class DeepSocNav(nn.Module):
@@ -147,19 +245,25 @@ class DeepSocNav(nn.Module):
         self.velocity_head = mlp(spec.lstm_hidden, (*spec.velocity_mlp, 2), last_activation=False)
         self.depth_head: Optional[DepthDecoder] = DepthDecoder(spec) if spec.depth_head else None
 
-    def forward(self, depth: torch.Tensor, pos_goal: torch.Tensor) -> dict[str, Optional[torch.Tensor]]:
-        """Predict the next velocity (and depth frame).
+    def forward(
+        self, frames: torch.Tensor, pos_goal: torch.Tensor, index: Optional[torch.Tensor] = None
+    ) -> dict[str, Optional[torch.Tensor]]:
+        """Predict the next velocity (and depth frame) of each window.
 
         Args:
-            depth: (B, T', H, W) normalised depth ``p``, oldest first (T' may differ from T).
+            frames: (B, T', H, W) normalised depth ``p`` of each window, oldest first (T' may differ
+                from T); or, with ``index``, (U, H, W) distinct frames shared by the windows.
             pos_goal: (B, T', 4) normalised (x, y, Gx, Gy) per step.
+            index: None, or (B, T') int64: step ``s`` of window ``b`` is ``frames[index[b, s]]``.
 
         Returns:
             ``velocity``: (B, 2) m/s, world frame; ``next_depth``: (B, H, W) ``p`` or None (no head 2).
         """
-        b, t, h, w = depth.shape
-        frames = self.frame_encoder(depth.reshape(b * t, 1, h, w)).view(b, t, -1)
-        steps = torch.cat([frames, self.pos_encoder(pos_goal)], dim=-1)
+        b, t = pos_goal.shape[:2]
+        h, w = frames.shape[-2:]
+        embedded = self.frame_encoder(frames.reshape(-1, 1, h, w))
+        per_step = embedded.view(b, t, -1) if index is None else embedded[index]
+        steps = torch.cat([per_step, self.pos_encoder(pos_goal)], dim=-1)
         out, _ = self.lstm(steps)
         state = out[:, -1]
         return {

@@ -6,14 +6,16 @@ A window ending at frame index ``t`` (0-based within the trajectory) holds frame
 history filled with frame 0 (the policy pads the same way at the start of an episode). A window
 never reaches beyond its own trajectory: ``t`` runs to ``n_frames - 2`` at most.
 
-Shuffling draws windows uniformly at random from a pool of decoded trajectories
-(:func:`pooled_windows`), so consecutive samples rarely share a pedestrian while memory holds only
-``pool`` trajectories.
+Shuffling draws windows at random from a pool of decoded trajectories (:func:`pooled_windows`), so
+memory holds only ``pool`` trajectories; with ``run_length`` L > 1 it draws runs of L consecutive
+windows of one pedestrian at a time. Batches carry every distinct frame once (:func:`pack_batch`):
+windows of one pedestrian that overlap share their frames, so the network encodes each frame once
+per batch — about ``(L + T) / (L T)`` of the frames of independent windows (0.21 at L = 8, T = 10).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +25,7 @@ from factory.dataset.samples import Trajectory
 from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth
 
 Window = dict[str, Any]
+Batch = dict[str, np.ndarray]
 
 
 def window_ends(n_frames: int, frames: int, pad_start: bool, stride: int = 1, offset: int = 0) -> np.ndarray:
@@ -106,27 +109,48 @@ def make_window(arrays: TrajectoryArrays, t: int, frames: int) -> Window:
     }
 
 
-def ordered_windows(items: Iterable[tuple[TrajectoryArrays, np.ndarray]], frames: int) -> Iterator[Window]:
+WindowRef = tuple["TrajectoryArrays", int]  # a trajectory and the frame index its window ends at
+
+
+def ordered_windows(items: Iterable[tuple[TrajectoryArrays, np.ndarray]]) -> Iterator[WindowRef]:
     """Every window of every trajectory, in order (validation)."""
     for arrays, ends in items:
         for t in ends:
-            yield make_window(arrays, int(t), frames)
+            yield arrays, int(t)
+
+
+def _runs(ends: np.ndarray, run_length: int, rng: np.random.Generator) -> list[list[int]]:
+    """A trajectory's window ends cut into runs of ``run_length`` consecutive ends, in random order.
+
+    The first run starts at a random phase, so runs do not always begin at the same frames.
+    """
+    ordered = [int(t) for t in ends]
+    if run_length == 1:
+        rng.shuffle(ordered)
+        return [[t] for t in ordered]
+    first = int(rng.integers(run_length))
+    runs = [ordered[:first]] if first else []
+    runs += [ordered[i:i + run_length] for i in range(first, len(ordered), run_length)]
+    order = rng.permutation(len(runs))
+    return [runs[i] for i in order]
 
 
 def pooled_windows(
-    items: Iterable[tuple[TrajectoryArrays, np.ndarray]], frames: int, pool: int, rng: np.random.Generator
-) -> Iterator[Window]:
-    """Windows in random order: uniform draws among the remaining windows of ``pool`` trajectories.
+    items: Iterable[tuple[TrajectoryArrays, np.ndarray]], pool: int, rng: np.random.Generator, run_length: int = 1
+) -> Iterator[WindowRef]:
+    """Windows in random order: runs of ``run_length`` consecutive windows, drawn from ``pool`` trajectories.
 
-    Every window of every input trajectory is yielded exactly once.
+    The next run comes from a held trajectory chosen with probability proportional to its remaining
+    windows; with ``run_length = 1`` every remaining window is equally likely to come next. Every
+    window of every input trajectory is yielded exactly once.
 
     Args:
         items: (trajectory, window ends) pairs, in stream order.
-        frames: T.
         pool: trajectories held at once (memory: ``pool`` decoded trajectories).
         rng: the shuffle's random generator.
+        run_length: L, consecutive windows of one pedestrian drawn together (they share frames).
     """
-    held: list[tuple[TrajectoryArrays, list[int]]] = []
+    held: list[tuple[TrajectoryArrays, list[list[int]], int]] = []
     stream = iter(items)
     exhausted = False
     while True:
@@ -135,14 +159,64 @@ def pooled_windows(
             if nxt is None:
                 exhausted = True
             elif len(nxt[1]):
-                ends = [int(t) for t in nxt[1]]
-                rng.shuffle(ends)
-                held.append((nxt[0], ends))
+                held.append((nxt[0], _runs(nxt[1], run_length, rng), len(nxt[1])))
         if not held:
             return
-        counts = np.fromiter((len(e) for _, e in held), dtype=np.int64, count=len(held))
+        counts = np.fromiter((left for *_, left in held), dtype=np.int64, count=len(held))
         slot = int(np.searchsorted(np.cumsum(counts), rng.integers(counts.sum()), side="right"))
-        arrays, ends = held[slot]
-        yield make_window(arrays, ends.pop(), frames)
-        if not ends:
+        arrays, runs, left = held[slot]
+        run = runs.pop()
+        for t in run:
+            yield arrays, t
+        if runs:
+            held[slot] = (arrays, runs, left - len(run))
+        else:
             held.pop(slot)
+
+
+def pack_batch(windows: Sequence[WindowRef], frames: int) -> Batch:
+    """Stack windows into one batch that holds every distinct frame once.
+
+    Args:
+        windows: B (trajectory, end frame index) pairs.
+        frames: T.
+
+    Returns:
+        ``frames`` (U, h, w) float32 distinct ``p`` frames; ``index`` (B, T) int64 and ``next_index``
+        (B,) int64 into them (window ``b``'s inputs ``frames[index[b]]`` = :func:`make_window`'s
+        ``depth``, its target ``frames[next_index[b]]`` = ``next_depth``); ``pos_goal`` (B, T, 4),
+        ``velocity`` (B, 2), ``min_p`` (B,) float32 and ``frame`` (B, T + 1) int64 as in :func:`make_window`.
+    """
+    by_trajectory: dict[int, list[int]] = {}
+    for b, (arrays, _) in enumerate(windows):
+        by_trajectory.setdefault(id(arrays), []).append(b)
+    steps = np.stack([history_indices(t, frames) for _, t in windows])  # (B, T) frame indices in their trajectory
+    nexts = np.array([t + 1 for _, t in windows], dtype=np.int64)
+    index, next_index = np.empty_like(steps), np.empty_like(nexts)
+    pieces, offset = [], 0
+    for rows in by_trajectory.values():
+        arrays = windows[rows[0]][0]
+        used = np.unique(np.concatenate([steps[rows].ravel(), nexts[rows]]))
+        pieces.append(arrays.p[used])
+        index[rows] = offset + np.searchsorted(used, steps[rows])
+        next_index[rows] = offset + np.searchsorted(used, nexts[rows])
+        offset += len(used)
+    return {
+        "frames": np.concatenate(pieces), "index": index, "next_index": next_index,
+        "pos_goal": np.stack([a.features[s] for (a, _), s in zip(windows, steps)]),
+        "velocity": np.stack([a.velocity_mps[t + 1] for a, t in windows]),
+        "min_p": np.array([a.min_p[t] for a, t in windows], dtype=np.float32),
+        "frame": np.stack([np.append(a.frame[s], a.frame[t + 1]) for (a, t), s in zip(windows, steps)]),
+    }
+
+
+def batches(windows: Iterable[WindowRef], frames: int, batch_size: int, drop_last: bool) -> Iterator[Batch]:
+    """Consecutive groups of ``batch_size`` windows, packed (the last partial one kept unless ``drop_last``)."""
+    group: list[WindowRef] = []
+    for window in windows:
+        group.append(window)
+        if len(group) == batch_size:
+            yield pack_batch(group, frames)
+            group = []
+    if group and not drop_last:
+        yield pack_batch(group, frames)

@@ -43,9 +43,9 @@ def test_t1_windows_and_model_see_one_frame(train_cfg) -> None:
     data = run.stages["finetune"]
     plan = plan_epoch(data.train, wspec, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=0,
                       batch_size=4, drop_last=False)
-    stream = WindowStream(plan, 0, wspec, PositionNormaliser.from_points(run.boxes), 0, 0, 0)
-    batch = next(iter(make_loader(stream, 4, 0, False, False, 2)))
-    assert batch["depth"].shape == (4, 1, 24, 32) and batch["pos_goal"].shape == (4, 1, 4)
+    stream = WindowStream(plan, 0, wspec, PositionNormaliser.from_points(run.boxes), 0, 0, 0, drop_last=False)
+    batch = next(iter(make_loader(stream, 0, False, 2)))
+    assert batch["frames"][batch["index"]].shape == (4, 1, 24, 32) and batch["pos_goal"].shape == (4, 1, 4)
     assert (batch["frame"][:, 1] - batch["frame"][:, 0]).tolist() == [1, 1, 1, 1]  # input t, target t+1
 
 
@@ -58,15 +58,77 @@ def test_overfitting_a_tiny_batch_cuts_the_loss_tenfold(train_cfg) -> None:
     plan = plan_epoch(run.stages["finetune"].train, wspec, epoch=0, seed=0, stride=1, shuffle=True, world_size=1,
                       workers=0, batch_size=8, drop_last=True)
     stream = WindowStream(plan, 0, wspec, PositionNormaliser.from_points(run.boxes), 4, 0, 0)
-    batch = next(iter(make_loader(stream, 8, 0, True, False, 2)))
+    batch = next(iter(make_loader(stream, 0, False, 2)))
     opt = torch.optim.Adam(model.parameters(), lr=3e-3)
     losses = []
     for _ in range(300):
-        out = model(batch["depth"], batch["pos_goal"])
-        loss = deepsocnav_loss(out["velocity"], batch["velocity"], out["next_depth"], batch["next_depth"],
+        out = model(batch["frames"], batch["pos_goal"], batch["index"])
+        loss = deepsocnav_loss(out["velocity"], batch["velocity"], out["next_depth"], batch["frames"][batch["next_index"]],
                                batch["min_p"], k=0.1, beta=0.07, c=2.0).total
         opt.zero_grad()
         loss.backward()
         opt.step()
         losses.append(loss.item())
     assert np.mean(losses[-5:]) < np.mean(losses[:5]) / 10, (losses[:5], losses[-5:])
+
+
+def _plain_forward(model: DeepSocNav, depth: torch.Tensor, pos_goal: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The network written out plainly, as the trainer computed it before its speed-ups: every window's T
+    frames through the CNN + MLP (NCHW), and the decoder as nearest 2x upsampling followed by a 3x3 conv."""
+    b, t, h, w = depth.shape
+    encoder, decoder = model.frame_encoder, model.depth_head
+    embedded = encoder.mlp(encoder.cnn(depth.reshape(b * t, 1, h, w)).flatten(1)).view(b, t, -1)
+    out, _ = model.lstm(torch.cat([embedded, model.pos_encoder(pos_goal)], dim=-1))
+    state = out[:, -1]
+    grid = decoder.project(state).view(-1, decoder.first, *decoder.base)
+    for i, conv in enumerate(decoder.stages):
+        grid = conv(torch.nn.functional.interpolate(grid, scale_factor=2, mode="nearest"))
+        grid = torch.relu(grid) if i < len(decoder.stages) - 1 else grid
+    return {"velocity": model.velocity_head(state), "next_depth": torch.sigmoid(grid[:, 0, :h, :w])}
+
+
+@pytest.mark.parametrize("depth_reduction", ["mean", "sum"])
+def test_shared_frame_training_step_equals_the_plain_one(train_cfg, depth_reduction: str) -> None:
+    """Loss and every gradient of the trainer's fast path (shared frames, channels_last, phase-conv decoder)
+    equal the plain per-window computation on one real packed batch, up to float rounding."""
+    torch.manual_seed(0)
+    cfg = train_cfg("model.decoder_channels=[8,4,4]")
+    run = index_run(cfg)
+    model = DeepSocNav(model_spec(cfg, run))
+    wspec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
+    plan = plan_epoch(run.stages["finetune"].train, wspec, epoch=0, seed=0, stride=1, shuffle=True, world_size=1,
+                      workers=0, batch_size=12, drop_last=True)
+    stream = WindowStream(plan, 0, wspec, PositionNormaliser.from_points(run.boxes), 4, 0, 0, run_length=4)
+    batch = next(iter(make_loader(stream, 0, False, 2)))
+    assert len(batch["frames"]) < batch["index"].numel()  # frames really are shared
+    depth, next_depth = batch["frames"][batch["index"]], batch["frames"][batch["next_index"]]
+
+    def loss_and_grads(out: dict[str, torch.Tensor]) -> tuple[torch.Tensor, list[torch.Tensor]]:
+        model.zero_grad()
+        terms = deepsocnav_loss(out["velocity"], batch["velocity"], out["next_depth"], next_depth, batch["min_p"],
+                                k=0.1, beta=0.07, c=2.0, depth_reduction=depth_reduction)
+        terms.total.backward()
+        return terms.total.detach(), [p.grad.clone() for p in model.parameters()]
+
+    fast_loss, fast_grads = loss_and_grads(model(batch["frames"], batch["pos_goal"], batch["index"]))
+    plain_loss, plain_grads = loss_and_grads(_plain_forward(model, depth, batch["pos_goal"]))
+    torch.testing.assert_close(fast_loss, plain_loss, rtol=1e-5, atol=1e-6)
+    for (name, _), fast, plain in zip(model.named_parameters(), fast_grads, plain_grads):
+        torch.testing.assert_close(fast, plain, rtol=1e-4, atol=1e-6, msg=name)
+    per_window = model(depth, batch["pos_goal"])  # the policy's call: (B, T, H, W) frames, no index
+    torch.testing.assert_close(per_window["velocity"], model(batch["frames"], batch["pos_goal"], batch["index"])["velocity"])
+
+
+def test_checkpoints_of_the_first_decoder_layout_still_load() -> None:
+    spec = ModelSpec(frames=2, in_height_px=12, in_width_px=16, conv_channels=(4,), conv_kernels=(3,), conv_strides=(2,),
+                     pool_grid=(2, 2), frame_mlp=(8,), pos_mlp=(4,), lstm_hidden=8, velocity_mlp=(4,),
+                     decoder_channels=(4, 2))
+    model = DeepSocNav(spec)
+    old = {k.replace("depth_head.stages.1.", "depth_head.stages.4.").replace("depth_head.stages.0.",
+                                                                            "depth_head.stages.1."): v
+           for k, v in model.state_dict().items()}
+    assert "depth_head.stages.4.weight" in old and "depth_head.stages.0.weight" not in old
+    restored = DeepSocNav(spec)
+    restored.load_state_dict(old)
+    for a, b in zip(model.state_dict().values(), restored.state_dict().values()):
+        assert torch.equal(a, b)

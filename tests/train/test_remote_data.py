@@ -64,9 +64,9 @@ def _windows(root: str, workers: int) -> list[tuple]:
     refs, _ = scan_datasets([storage.join(root, "tiny-real")], source="real", scenes=None)
     plan = plan_epoch(refs, SPEC, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=workers,
                       batch_size=1, drop_last=False)
-    stream = WindowStream(plan, 0, SPEC, PositionNormaliser.from_points(r.box_m for r in refs), 0, 0, 0)
-    loader = make_loader(stream, batch_size=1, workers=workers, drop_last=False, pin_memory=False, prefetch_batches=2)
-    return [(b["frame"].tolist(), b["depth"].numpy(), b["velocity"].numpy()) for b in loader]
+    stream = WindowStream(plan, 0, SPEC, PositionNormaliser.from_points(r.box_m for r in refs), 0, 0, 0, drop_last=False)
+    loader = make_loader(stream, workers=workers, pin_memory=False, prefetch_batches=2)
+    return [(b["frame"].tolist(), b["frames"][b["index"]].numpy(), b["velocity"].numpy()) for b in loader]
 
 
 @pytest.mark.parametrize(("kind", "workers"), [("memory", 0), ("file", 1)])

@@ -13,7 +13,16 @@ from tests.train.conftest import CLOSE_MM, MAX_RANGE_M, REAL_LAYOUT, code_mm, ve
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
 from train.index import TrajectoryRef, scan_datasets
 from train.inputs import PositionNormaliser
-from train.windows import TrajectoryArrays, make_window, pooled_windows, trajectory_arrays, window_ends
+from train.windows import (
+    TrajectoryArrays,
+    _runs,
+    batches,
+    make_window,
+    pack_batch,
+    pooled_windows,
+    trajectory_arrays,
+    window_ends,
+)
 
 NATIVE_HW = (24, 32)
 
@@ -49,14 +58,49 @@ def test_make_window_takes_history_next_frame_and_next_velocity() -> None:
         make_window(_arrays(6), t=5, frames=3)  # frame 5 has no next frame
 
 
-def test_pooled_windows_yield_every_window_once_and_mix_pedestrians() -> None:
-    items = [(TrajectoryArrays(f"p{i}", *[getattr(_arrays(8), f) for f in ("p", "features", "velocity_mps", "min_p")],
-                               frame=np.arange(8) + 100 * i), window_ends(8, 2, True)) for i in range(5)]
-    out = list(pooled_windows(items, frames=2, pool=3, rng=np.random.default_rng(0)))
-    got = Counter((int(w["frame"][-1]) // 100, int(w["frame"][-2]) % 100) for w in out)
+def _five_pedestrians(n: int = 8) -> list[tuple[TrajectoryArrays, np.ndarray]]:
+    base = _arrays(n)
+    return [(TrajectoryArrays(f"p{i}", base.p + 10 * i, base.features, base.velocity_mps, base.min_p,
+                              frame=np.arange(n) + 100 * i), window_ends(n, 2, True)) for i in range(5)]
+
+
+@pytest.mark.parametrize("run_length", [1, 3])
+def test_pooled_windows_yield_every_window_once_and_mix_pedestrians(run_length: int) -> None:
+    out = list(pooled_windows(_five_pedestrians(), pool=3, rng=np.random.default_rng(0), run_length=run_length))
+    got = Counter((int(a.frame[t]) // 100, t) for a, t in out)
     assert got == Counter({(i, t): 1 for i in range(5) for t in range(7)})
-    first_ten = {int(w["frame"][-1]) // 100 for w in out[:10]}
+    first_ten = {int(a.frame[t]) // 100 for a, t in out[:10]}
     assert len(first_ten) >= 2
+    if run_length > 1:  # runs of consecutive windows of one pedestrian come out together
+        changes = [k for k in range(1, len(out)) if out[k][0] is not out[k - 1][0] or out[k][1] != out[k - 1][1] + 1]
+        assert np.mean(np.diff([0, *changes, len(out)])) > 1.5
+
+
+def test_runs_cut_a_trajectory_into_consecutive_pieces() -> None:
+    for seed in range(5):
+        runs = _runs(np.arange(2, 13), 4, np.random.default_rng(seed))
+        assert sorted(t for run in runs for t in run) == list(range(2, 13))
+        assert all(run == list(range(run[0], run[0] + len(run))) and len(run) <= 4 for run in runs)
+        assert sum(len(run) < 4 for run in runs) <= 2  # only the first (random phase) and the last are short
+
+
+def test_packed_batches_hold_each_frame_once_and_rebuild_every_window() -> None:
+    """pack_batch's shared frames + indices give back make_window's arrays, padded starts included."""
+    items = _five_pedestrians()
+    windows = list(pooled_windows(items, pool=5, rng=np.random.default_rng(1), run_length=4))
+    packed = list(batches(windows, frames=3, batch_size=6, drop_last=False))
+    assert [len(b["velocity"]) for b in packed] == [6] * 5 + [5]
+    for batch, group in zip(packed, [windows[i:i + 6] for i in range(0, len(windows), 6)]):
+        needed = {(id(a), int(i)) for a, t in group for i in [*np.maximum(np.arange(t - 2, t + 1), 0), t + 1]}
+        assert len(batch["frames"]) == len(needed)
+        for b, (arrays, t) in enumerate(group):
+            w = make_window(arrays, t, 3)
+            np.testing.assert_array_equal(batch["frames"][batch["index"][b]], w["depth"])
+            np.testing.assert_array_equal(batch["frames"][batch["next_index"][b]], w["next_depth"])
+            for name in ("pos_goal", "velocity", "min_p", "frame"):
+                np.testing.assert_array_equal(batch[name][b], w[name])
+    one = pack_batch([(items[0][0], 4), (items[0][0], 5)], frames=3)  # frames 2..6 of one pedestrian, once each
+    assert one["frames"][:, 0, 0].tolist() == [2.0, 3.0, 4.0, 5.0, 6.0]
 
 
 def _decode_ped(depth_frame_mm: float) -> tuple[int, int]:
@@ -73,17 +117,17 @@ def test_pipeline_windows_are_right_and_complete(tiny_root: Path, workers: int) 
     plan = plan_epoch(refs, spec, epoch=0, seed=0, stride=1, shuffle=True, world_size=1, workers=workers,
                       batch_size=1, drop_last=False)
     normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
-    stream = WindowStream(plan, 0, spec, normaliser, shuffle_pool=3, seed=0, epoch=0)
+    stream = WindowStream(plan, 0, spec, normaliser, shuffle_pool=3, seed=0, epoch=0, drop_last=False)
     seen = Counter()
-    loader = make_loader(stream, batch_size=1, workers=workers, drop_last=False, pin_memory=False, prefetch_batches=2)
+    loader = make_loader(stream, workers=workers, pin_memory=False, prefetch_batches=2)
     for batch in loader:
-        depth_mm = batch["depth"][0].numpy() * MAX_RANGE_M * 1000  # (T, H, W)
+        depth_mm = batch["frames"][batch["index"][0]].numpy() * MAX_RANGE_M * 1000  # (T, H, W)
         frames = batch["frame"][0].tolist()
         ped, t_last = _decode_ped(np.median(depth_mm[-1]))
         for k in range(3):  # every input frame is this pedestrian's frame t-2+k
             assert _decode_ped(np.median(depth_mm[k])) == (ped, t_last - 2 + k)
         assert frames == [100 * ped + t_last - 2 + k for k in range(4)]
-        nxt_mm = batch["next_depth"][0].numpy() * MAX_RANGE_M * 1000
+        nxt_mm = batch["frames"][batch["next_index"][0]].numpy() * MAX_RANGE_M * 1000
         assert _decode_ped(np.median(nxt_mm)) == (ped, t_last + 1)
         np.testing.assert_allclose(batch["velocity"][0].numpy(), velocity_of(ped, t_last + 1), rtol=1e-6)
         close = t_last % 3 == 0
@@ -123,8 +167,8 @@ def _windows_in_a_sweep_job(root: str) -> int:
     spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean")
     plan = plan_epoch(refs, spec, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=1,
                       batch_size=4, drop_last=False)
-    stream = WindowStream(plan, 0, spec, PositionNormaliser.from_points(r.box_m for r in refs), 3, 0, 0)
-    loader = make_loader(stream, batch_size=4, workers=1, drop_last=False, pin_memory=False, prefetch_batches=2)
+    stream = WindowStream(plan, 0, spec, PositionNormaliser.from_points(r.box_m for r in refs), 3, 0, 0, drop_last=False)
+    loader = make_loader(stream, workers=1, pin_memory=False, prefetch_batches=2)
     return sum(batch["velocity"].shape[0] for batch in loader)
 
 
