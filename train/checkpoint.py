@@ -5,7 +5,7 @@ On disk (``torch.save`` of a dict, loadable with ``weights_only=True``: no code 
     format: "socnav-deepsocnav-checkpoint", format_version: 2
     model_spec: ModelSpec as a dict            (rebuilds the network without Hydra)
     model: state_dict (tensors)
-    inputs: {native_height_px, native_width_px, max_range_m, pool, frames, pad_start}
+    inputs: {native_height_px, native_width_px, max_range_m, pool, frames, pad_start, coordinates}
     normaliser: {x_min_m, x_max_m, y_min_m, y_max_m}
     config: the resolved training config (nested dicts / lists / scalars)
     data: {manifests: {dataset dir: manifest sha256}, hash: sha256 over them,
@@ -55,6 +55,7 @@ class PolicyInputs:
         max_range_m: d_max of the training data (``p = d / d_max``).
         pool: downscaling (``mean`` | ``min``), see :func:`train.inputs.downscale_depth`.
         pad_start: early-history windows were padded with the first frame during training.
+        coordinates: ``world`` (the paper) or ``ego`` features and velocity (:mod:`train.inputs`).
     """
 
     frames: int
@@ -65,6 +66,7 @@ class PolicyInputs:
     max_range_m: float
     pool: str
     pad_start: bool
+    coordinates: str = "world"
 
     @property
     def input_hw(self) -> tuple[int, int]:
@@ -73,7 +75,8 @@ class PolicyInputs:
     def stored(self) -> dict[str, Any]:
         """The ``inputs`` entry of the file (T and the input size live in ``model_spec``)."""
         return {"native_height_px": self.native_height_px, "native_width_px": self.native_width_px,
-                "max_range_m": self.max_range_m, "pool": self.pool, "frames": self.frames, "pad_start": self.pad_start}
+                "max_range_m": self.max_range_m, "pool": self.pool, "frames": self.frames, "pad_start": self.pad_start,
+                "coordinates": self.coordinates}
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,8 @@ class Checkpoint:
         inputs = PolicyInputs(
             frames=spec.frames, input_height_px=spec.in_height_px, input_width_px=spec.in_width_px,
             native_height_px=int(stored["native_height_px"]), native_width_px=int(stored["native_width_px"]),
-            max_range_m=float(stored["max_range_m"]), pool=str(stored["pool"]), pad_start=bool(stored["pad_start"]))
+            max_range_m=float(stored["max_range_m"]), pool=str(stored["pool"]), pad_start=bool(stored["pad_start"]),
+            coordinates=str(stored.get("coordinates", "world")))
         seen = payload["data"].get("seen")
         return cls(
             model_spec=spec, model=payload["model"], inputs=inputs,

@@ -17,7 +17,8 @@ from hydra.core.config_store import ConfigStore
 from common.errors import ConfigError
 
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
-POOL_MODES: Final = ("mean", "min")  # how input frames are downscaled (block mean or block min)
+POOL_MODES: Final = ("mean", "min")
+COORDINATES: Final = ("world", "ego")  # train.inputs: the paper's world frame, or the agent's heading frame  # how input frames are downscaled (block mean or block min)
 
 
 @dataclass
@@ -50,6 +51,7 @@ class DataConfig:
     input_height_px: Optional[int] = None
     pool: str = "mean"  # downscaling: mean | min over each block of native pixels
     pad_start: bool = True  # windows also end at t < T-1, padded with the first frame (as the policy does)
+    coordinates: str = "world"  # world: the paper's (x, y, Gx, Gy) and world velocity | ego: train.inputs
     batch_size: int = 32
     workers: int = 2  # DataLoader worker processes per rank
     shuffle_pool: int = 64  # trajectories each worker holds while drawing random windows
@@ -152,6 +154,8 @@ def _validate_data(d: Any) -> None:
     if d.input_width_px is not None:
         _check(d.input_width_px >= 1 and d.input_height_px >= 1, "data.input_width_px", "must be >= 1")
     _check(d.pool in POOL_MODES, "data.pool", f"must be one of {POOL_MODES}, got {d.pool!r}")
+    _check(d.coordinates in COORDINATES, "data.coordinates", f"must be one of {'|'.join(COORDINATES)}, got "
+                                                             f"{d.coordinates!r}")
     _check(d.batch_size >= 1, "data.batch_size", f"must be >= 1, got {d.batch_size}")
     _check(d.workers >= 0, "data.workers", f"must be >= 0, got {d.workers}")
     _check(d.shuffle_pool >= 1, "data.shuffle_pool", f"must be >= 1, got {d.shuffle_pool}")

@@ -43,12 +43,14 @@ class WindowSpec:
         pad_start: windows may end before frame T-1 (padded with frame 0).
         input_hw: (height, width) model input size.
         pool: downscaling, ``mean`` | ``min``.
+        coordinates: ``world`` | ``ego`` features and targets (:mod:`train.inputs`).
     """
 
     frames: int
     pad_start: bool
     input_hw: tuple[int, int]
     pool: str
+    coordinates: str = "world"
 
 
 @dataclass(frozen=True)
@@ -170,7 +172,7 @@ class WindowStream(IterableDataset):
         )
         for sample in pipeline:
             traj = decode_sample({DEPTH_EXT: sample[DEPTH_EXT], META_EXT: sample[META_EXT]})
-            arrays = trajectory_arrays(traj, self.normaliser, self.spec.input_hw, self.spec.pool)
+            arrays = trajectory_arrays(traj, self.normaliser, self.spec.input_hw, self.spec.pool, self.spec.coordinates)
             yield arrays, wanted[sample["__key__"]].ends
 
     def __iter__(self) -> Iterator[Batch]:

@@ -1,18 +1,56 @@
-"""What the network sees: downscaled normalised depth and min/max-normalised coordinates.
+"""What the network sees: downscaled normalised depth and its per-step coordinate features.
 
 Shared by the training loader and the policy step function, so both feed the model identically.
+
+Two coordinate systems (``data.coordinates``, stored in checkpoints):
+
+- ``world`` (the paper): ``(x, y, Gx, Gy)`` min/max-normalised over every map
+  (:class:`PositionNormaliser`); the network predicts the world-frame velocity ``v_{t+1}``.
+- ``ego`` (beyond the paper): the goal as seen from the agent, in its heading frame at each step,
+  ``(gx, gy) / 10 m`` and the unit bearing ``(cos b, sin b)`` (:func:`ego_features`); the network
+  predicts ``v_{t+1}`` in the heading frame of the window's last step (x forward, y left), turned back
+  to the world frame by the policy. The depth view is egocentric, so what it shows (something on the
+  left) and what to do (veer right) are in the same frame, and no absolute map position is given.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Final
 
 import cv2
 import numpy as np
 
 from common.errors import ConfigError
+
+EGO_GOAL_SCALE_M: Final = 10.0  # ego goal offsets are divided by this (BIWI goals are 2-25 m away)
+
+
+def ego_features(xy_m: np.ndarray, heading_rad: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+    """Per-step ``ego`` input: the goal in the agent's heading frame at each step.
+
+    Args:
+        xy_m: (N, 2) positions, metres.
+        heading_rad: (N,) headings, counter-clockwise from +x.
+        goal_m: (2,) goal, metres.
+
+    Returns:
+        (N, 4) float32 ``(gx / 10 m, gy / 10 m, cos b, sin b)``: gx ahead, gy to the left, b the bearing
+        (a goal at the agent's own position has bearing 0).
+    """
+    offset = np.asarray(goal_m, dtype=np.float64)[None] - np.asarray(xy_m, dtype=np.float64)
+    ego = rotate(offset, -np.asarray(heading_rad, dtype=np.float64))
+    bearing = np.arctan2(ego[:, 1], ego[:, 0])
+    return np.concatenate([ego / EGO_GOAL_SCALE_M, np.stack([np.cos(bearing), np.sin(bearing)], axis=1)],
+                          axis=1).astype(np.float32)
+
+
+def rotate(vectors: np.ndarray, angle_rad: np.ndarray | float) -> np.ndarray:
+    """Rotate (..., 2) vectors counter-clockwise by ``angle_rad`` (broadcast over the leading axes)."""
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    x, y = vectors[..., 0], vectors[..., 1]
+    return np.stack([c * x - s * y, s * x + c * y], axis=-1)
 
 
 def depth_mm_to_p(depth_mm: np.ndarray, max_range_m: float) -> np.ndarray:

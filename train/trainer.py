@@ -131,7 +131,7 @@ class Trainer:
         self.params = LossParams(cfg.loss.k, cfg.loss.beta_m / self.run_data.max_range_m, cfg.loss.c,
                                  cfg.loss.depth_reduction)
         self.window_spec = WindowSpec(int(cfg.data.frames), bool(cfg.data.pad_start), self.run_data.input_hw,
-                                      cfg.data.pool)
+                                      cfg.data.pool, cfg.data.coordinates)
         self.progress = dict(self.resumed.progress) if self.resumed else {
             "stage": STAGES[0], "epoch": 0, "stage_done": False, "completed_stages": [], "global_step": 0,
             "windows_seen": 0, "best_val": None, "best_epoch": -1}
@@ -287,7 +287,7 @@ class Trainer:
         inputs = PolicyInputs(
             frames=self.spec.frames, input_height_px=self.spec.in_height_px, input_width_px=self.spec.in_width_px,
             native_height_px=run.native_hw[0], native_width_px=run.native_hw[1], max_range_m=run.max_range_m,
-            pool=self.window_spec.pool, pad_start=self.window_spec.pad_start)
+            pool=self.window_spec.pool, pad_start=self.window_spec.pad_start, coordinates=self.window_spec.coordinates)
         return Checkpoint(
             model_spec=self.spec, model=self.model.state_dict(), inputs=inputs, normaliser=self.normaliser,
             config=OmegaConf.to_container(self.cfg, resolve=True), manifests=dict(run.manifests), seen=run.seen,

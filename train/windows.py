@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from factory.dataset.samples import Trajectory
-from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth
+from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth, ego_features, rotate
 
 Window = dict[str, Any]
 Batch = dict[str, np.ndarray]
@@ -52,8 +52,10 @@ class TrajectoryArrays:
     Attributes:
         key: sample key.
         p: (N, h, w) float32 normalised depth at the model's input resolution.
-        features: (N, 4) float32 normalised (x, y, Gx, Gy).
-        velocity_mps: (N, 2) float32 world velocity (vx, vy), m/s.
+        features: (N, 4) float32 per-step coordinate features (:mod:`train.inputs`: normalised
+            ``(x, y, Gx, Gy)``, or the ego goal).
+        targets_mps: (N, 2) float32: row ``t`` is what the window ending at frame ``t`` predicts,
+            ``v_{t+1}`` (world frame, or the heading frame of ``t``), m/s; the last row is unused.
         min_p: (N,) float32 ``min(p_t)`` at native resolution (``min_depth_m / d_max``, capped at 1).
         frame: (N,) int64 frame numbers on the factory grid.
     """
@@ -61,24 +63,31 @@ class TrajectoryArrays:
     key: str
     p: np.ndarray
     features: np.ndarray
-    velocity_mps: np.ndarray
+    targets_mps: np.ndarray
     min_p: np.ndarray
     frame: np.ndarray
 
 
 def trajectory_arrays(
-    traj: Trajectory, normaliser: PositionNormaliser, input_hw: tuple[int, int], pool: str
+    traj: Trajectory, normaliser: PositionNormaliser, input_hw: tuple[int, int], pool: str, coordinates: str = "world"
 ) -> TrajectoryArrays:
-    """Decode-side preparation: normalise depth and downscale it, normalise coordinates."""
+    """Decode-side preparation: normalise depth and downscale it; coordinate features and targets."""
     meta = traj.meta
     d_max = float(meta["max_range_m"])
     p = downscale_depth(depth_mm_to_p(traj.depth_mm, d_max), input_hw, pool)
     xy = np.stack([traj.array("x_m"), traj.array("y_m")], axis=-1)
-    velocity = np.stack([traj.array("vx_mps"), traj.array("vy_mps")], axis=-1).astype(np.float32)
+    goal = np.asarray(meta["goal_m"])
+    velocity = np.stack([traj.array("vx_mps"), traj.array("vy_mps")], axis=-1)
+    next_velocity = np.concatenate([velocity[1:], np.zeros((1, 2))])  # row t: v_{t+1}
+    if coordinates == "ego":
+        heading = traj.array("heading_rad").astype(np.float64)
+        features, targets = ego_features(xy, heading, goal), rotate(next_velocity, -heading)
+    else:
+        features, targets = normaliser.features(xy, goal), next_velocity
     min_p = np.minimum(traj.array("min_depth_m") / d_max, 1.0).astype(np.float32)
     return TrajectoryArrays(
-        key=traj.key, p=np.ascontiguousarray(p), features=normaliser.features(xy, np.asarray(meta["goal_m"])),
-        velocity_mps=velocity, min_p=min_p, frame=traj.array("frame").astype(np.int64),
+        key=traj.key, p=np.ascontiguousarray(p), features=features, targets_mps=targets.astype(np.float32),
+        min_p=min_p, frame=traj.array("frame").astype(np.int64),
     )
 
 
@@ -92,7 +101,7 @@ def make_window(arrays: TrajectoryArrays, t: int, frames: int) -> Window:
 
     Returns:
         ``depth`` (T, h, w) float32, ``pos_goal`` (T, 4) float32, ``next_depth`` (h, w) float32,
-        ``velocity`` (2,) float32 = v_{t+1}, ``min_p`` () float32 = min(p_t),
+        ``velocity`` (2,) float32 = v_{t+1} (in the run's coordinates), ``min_p`` () float32 = min(p_t),
         ``frame`` (T+1,) int64 frame numbers of the inputs and the next frame.
     """
     if not 0 <= t < len(arrays.frame) - 1:
@@ -103,7 +112,7 @@ def make_window(arrays: TrajectoryArrays, t: int, frames: int) -> Window:
         "depth": arrays.p[idx],
         "pos_goal": arrays.features[idx],
         "next_depth": arrays.p[t + 1],
-        "velocity": arrays.velocity_mps[t + 1],
+        "velocity": arrays.targets_mps[t],
         "min_p": arrays.min_p[t],
         "frame": np.append(arrays.frame[idx], arrays.frame[t + 1]),  # (T+1,) copy
     }
@@ -204,7 +213,7 @@ def pack_batch(windows: Sequence[WindowRef], frames: int) -> Batch:
     return {
         "frames": np.concatenate(pieces), "index": index, "next_index": next_index,
         "pos_goal": np.stack([a.features[s] for (a, _), s in zip(windows, steps)]),
-        "velocity": np.stack([a.velocity_mps[t + 1] for a, t in windows]),
+        "velocity": np.stack([a.targets_mps[t] for a, t in windows]),
         "min_p": np.array([a.min_p[t] for a, t in windows], dtype=np.float32),
         "frame": np.stack([np.append(a.frame[s], a.frame[t + 1]) for (a, t), s in zip(windows, steps)]),
     }

@@ -58,7 +58,7 @@ class DeepSocNavAgent(Policy):
         if obs.depth_m is None:
             raise RuntimeError(f"{self.label}: no depth frame in the observation")
         depth_p = self.model.prepare_depth(depth_to_mm(obs.depth_m, self.max_range_m))
-        return np.asarray(self.model.step(depth_p, obs.position_m, obs.goal_m), dtype=np.float64)
+        return np.asarray(self.model.step(depth_p, obs.position_m, obs.goal_m, obs.heading_rad), dtype=np.float64)
 
 
 def check_camera(inputs: object, camera: dict, checkpoint: str | Path) -> None:

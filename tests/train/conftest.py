@@ -52,6 +52,11 @@ def velocity_of(ped: int, i: int) -> tuple[float, float]:
     return (ped + 0.01 * i, -0.02 * i)
 
 
+def heading_of(ped: int, i: int) -> float:
+    """Body yaw of frame ``i`` (radians; turns with ``i`` so ego coordinates differ from world ones)."""
+    return 0.5 * ped - 0.1 * i
+
+
 def trajectory(
     source: str, split: str, ped: int, n_frames: int, first_frame: int, hw: tuple[int, int] = (HEIGHT_PX, WIDTH_PX),
     scene: str = SCENE,
@@ -70,7 +75,7 @@ def trajectory(
         "n_frames": n_frames, "width_px": hw[1], "height_px": hw[0], "hfov_deg": 135.0,
         "max_range_m": MAX_RANGE_M, "eye_height_m": 1.6, "frame": frames, "t_s": [f / 10.0 for f in frames],
         "x_m": [0.1 * i - ped for i in range(n_frames)], "y_m": [0.05 * i + ped for i in range(n_frames)],
-        "vx_mps": [v[0] for v in vel], "vy_mps": [v[1] for v in vel], "heading_rad": [0.0] * n_frames,
+        "vx_mps": [v[0] for v in vel], "vy_mps": [v[1] for v in vel], "heading_rad": [heading_of(ped, i) for i in range(n_frames)],
         "min_depth_m": [float(depth[i].min()) / 1000.0 for i in range(n_frames)],
     }
     return sample_key(scene, source, ped), encode_sample(meta, depth, png_compression=1)

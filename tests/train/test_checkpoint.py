@@ -136,3 +136,35 @@ def test_policy_pads_history_like_training_and_matches_the_model(tmp_path: Path)
     np.testing.assert_array_equal(policy.step(p[0], xy[0], goal), first)
     with pytest.raises(ValueError, match="trained on"):
         policy.prepare_depth(frames_mm[0, :12])
+
+
+def test_an_ego_policy_feeds_ego_features_and_answers_in_the_world_frame(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from train.inputs import ego_features
+
+    model, _ = _trained(2)
+    path = tmp_path / "ego.pt"
+    save_checkpoint(path, replace(_record(model), inputs=replace(INPUTS, coordinates="ego")))
+    policy = DeepSocNavPolicy.load(path)
+    assert policy.inputs.coordinates == "ego"
+    frame = policy.prepare_depth(np.full((24, 32), 3000, np.uint16))
+    with pytest.raises(ValueError, match="heading_rad"):
+        policy.step(frame, np.zeros(2), np.array([4.0, 1.0]))
+    xy, goal, heading = np.array([1.0, 2.0]), np.array([4.0, 1.0]), 0.7
+    got = policy.step(frame, xy, goal, heading)
+    features = torch.from_numpy(ego_features(np.stack([xy] * 3), np.full(3, heading), goal))[None]
+    with torch.no_grad():
+        ego_v = policy.model(torch.from_numpy(np.stack([frame] * 3))[None], features)["velocity"][0].numpy()
+    turn = np.array([[np.cos(heading), -np.sin(heading)], [np.sin(heading), np.cos(heading)]])
+    np.testing.assert_allclose(got, turn @ ego_v, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(np.linalg.norm(got), np.linalg.norm(ego_v), rtol=1e-5)
+
+
+def test_ego_features_are_the_goal_seen_from_the_agent() -> None:
+    from train.inputs import ego_features
+
+    ahead = ego_features(np.array([[0.0, 0.0]]), np.array([np.pi / 2]), np.array([0.0, 5.0]))  # facing +y, goal +y
+    np.testing.assert_allclose(ahead[0], [0.5, 0.0, 1.0, 0.0], atol=1e-6)
+    left = ego_features(np.array([[1.0, 1.0]]), np.array([0.0]), np.array([1.0, 3.0]))  # facing +x, goal on the left
+    np.testing.assert_allclose(left[0], [0.0, 0.2, 0.0, 1.0], atol=1e-6)

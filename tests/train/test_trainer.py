@@ -108,3 +108,23 @@ def test_the_same_trajectory_twice_is_a_config_error(train_cfg, tiny_root: Path,
     shutil.copytree(tiny_root / "tiny-real", tmp_path / "copy")
     with pytest.raises(ConfigError, match=r"stages.finetune.datasets.*tiny_real_000001 is in two datasets"):
         train(train_cfg(f"stages.finetune.datasets=[tiny-real,{tmp_path / 'copy'}]"))
+
+
+def test_ego_experiment_trains_and_records_its_coordinates(train_cfg) -> None:
+    report = train(train_cfg("experiment=ego", "stages.pretrain.enabled=false"))
+    ckpt = read_checkpoint(report.policy_path)
+    assert ckpt.inputs.coordinates == "ego" and ckpt.config["data"]["coordinates"] == "ego"
+    with pytest.raises(ConfigError, match="data.coordinates"):
+        train(train_cfg("data.coordinates=polar"))
+
+
+def test_the_paper_loss_sums_the_depth_error_over_the_image(train_cfg, tmp_path: Path) -> None:
+    """loss.depth_reduction=sum (eq. 3's squared norm) makes LD the pixel mean times the pixel count (32x24)."""
+    mean = train(train_cfg("stages.pretrain.enabled=false", f"out_dir={tmp_path / 'mean'}"))
+    total = train(train_cfg("stages.pretrain.enabled=false", "loss.depth_reduction=sum", f"out_dir={tmp_path / 'sum'}"))
+    first = [_rows(r.out_dir)[0] for r in (mean, total)]
+    ratio = float(first[1]["val_ld"]) / float(first[0]["val_ld"])
+    assert 0.5 * 32 * 24 < ratio < 2 * 32 * 24  # same data, same seed: LD differs by ~ the pixel count
+    steps = list(csv.DictReader(open(total.out_dir / "steps.csv")))
+    assert steps and {"lv", "ld", "k_ld", "windows_seen"} <= set(steps[0])
+    assert float(steps[0]["k_ld"]) == pytest.approx(0.1 * float(steps[0]["ld"]))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from factory.dataset.reader import iter_trajectories
-from tests.train.conftest import CLOSE_MM, MAX_RANGE_M, REAL_LAYOUT, code_mm, velocity_of
+from tests.train.conftest import CLOSE_MM, MAX_RANGE_M, REAL_LAYOUT, code_mm, heading_of, velocity_of
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
 from train.index import TrajectoryRef, scan_datasets
 from train.inputs import PositionNormaliser
@@ -39,7 +39,7 @@ def _arrays(n: int) -> TrajectoryArrays:
     return TrajectoryArrays(
         key="k", p=np.arange(n, dtype=np.float32)[:, None, None] * np.ones((1, 2, 2), np.float32),
         features=np.arange(n * 4, dtype=np.float32).reshape(n, 4),
-        velocity_mps=np.stack([np.arange(n), -np.arange(n)], axis=1).astype(np.float32),
+        targets_mps=np.stack([np.arange(1, n + 1), -np.arange(1, n + 1)], axis=1).astype(np.float32),  # v_{t+1}
         min_p=np.arange(n, dtype=np.float32) / 10, frame=np.arange(50, 50 + n),
     )
 
@@ -60,7 +60,7 @@ def test_make_window_takes_history_next_frame_and_next_velocity() -> None:
 
 def _five_pedestrians(n: int = 8) -> list[tuple[TrajectoryArrays, np.ndarray]]:
     base = _arrays(n)
-    return [(TrajectoryArrays(f"p{i}", base.p + 10 * i, base.features, base.velocity_mps, base.min_p,
+    return [(TrajectoryArrays(f"p{i}", base.p + 10 * i, base.features, base.targets_mps, base.min_p,
                               frame=np.arange(n) + 100 * i), window_ends(n, 2, True)) for i in range(5)]
 
 
@@ -178,3 +178,22 @@ def test_loader_workers_start_inside_a_joblib_sweep_job(tiny_root: Path) -> None
                                                        for _ in range(2))
     expected = _windows_in_a_sweep_job(str(tiny_root))  # the same loader in this (plain) process
     assert expected > 0 and counts == [expected, expected]
+
+
+def test_ego_coordinates_turn_goal_and_target_into_the_heading_frame(tiny_root: Path) -> None:
+    """ego: per step the goal as seen from the agent in its own heading frame; the target v_{t+1} in the
+    heading frame of t. Rotating back gives the world values exactly."""
+    refs, _ = scan_datasets([tiny_root / "tiny-real"], source="real", scenes=None)
+    normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
+    traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta["ped_id"] == 5)
+    world = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean")
+    ego = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean", coordinates="ego")
+    np.testing.assert_array_equal(ego.p, world.p)
+    for t in (0, 3, len(ego.frame) - 2):
+        heading = heading_of(5, t)
+        turn = np.array([[np.cos(heading), -np.sin(heading)], [np.sin(heading), np.cos(heading)]])
+        np.testing.assert_allclose(turn @ ego.targets_mps[t], velocity_of(5, t + 1), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(world.targets_mps[t], velocity_of(5, t + 1), rtol=1e-6)
+        offset = np.subtract(traj.meta["goal_m"], [traj.meta["x_m"][t], traj.meta["y_m"][t]])
+        np.testing.assert_allclose(turn @ (10.0 * ego.features[t, :2]), offset, rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(ego.features[t, 2:], offset / np.linalg.norm(offset) @ turn, rtol=1e-5, atol=1e-6)
