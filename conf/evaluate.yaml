@@ -1,23 +1,25 @@
-# Primary config of `python -m evaluate.run` (closed-loop evaluation on the BIWI test split).
+# Primary config of `python -m evaluate.run` (closed-loop evaluation on the test split of factory datasets).
 #   python -m evaluate.run policies=[orca,sfm,gt,cv] workers=2
 #   python -m evaluate.run checkpoint=runs/full/model.pt policies=[deepsocnav,orca,sfm,gt,cv]
 #   python -m evaluate.run checkpoint=[runs/full/model.pt,runs/noAux/model.pt] policies=[deepsocnav]
-# Scenes come from the factory's scene group, one node per scene under `scenes`:
-# evaluate only one with episodes.scenes=[hotel]; add UCY with +scene@scenes.zara01=zara01.
+# The evaluated datasets' manifests give the split and the crowd (the raw tracks under data_root,
+# checked against the sha256 they were made from); evaluate only one with datasets.names=[hotel-real],
+# add UCY with datasets.names=[hotel-real,eth-real,zara01-real]. Each policy is a file of
+# conf/policies/ (its settings under policies.<name>). Where the defaults live: conf/README.md.
 defaults:
   - evaluate_schema
-  - scene@scenes.hotel: hotel
-  - scene@scenes.eth: eth
-  - camera: default
+  - camera: default     # the factory's camera and bodies: must be the datasets' (checked)
   - humans: default
+  - policies: [orca, sfm, gt, cv]
   - _self_
 
+datasets:
+  root: outputs/datasets  # the factory's default out_dir layout, relative to the launch directory
+  names: [hotel-real, eth-real]
+
 episodes:
-  scenes: [hotel, eth]
-  split: test
-  seed: 0               # the factory's split seed and fraction: the test split is a hash of these
-  test_fraction: 0.1
-  rate_hz: 10.0         # paper: DeepSocNav controls the agent at 10 Hz
+  split: test           # the factory's split, as each dataset's manifest drew it (seed, test_fraction)
+  rate_hz: 10.0         # paper: DeepSocNav controls the agent at 10 Hz (must be the datasets' rate)
   max_episodes: null
   ped_ids: null
   min_start_goal_m: 1.5 # a pedestrian starting inside its goal circle is no episode (counted)
@@ -29,9 +31,24 @@ episodes:
   max_speed_mps: 2.0
   preferred_speed_mps: null  # null = the replaced pedestrian's mean speed (ORCA, SFM, CV)
 
-policies: [orca, sfm, gt, cv]
-checkpoint: null
-data_root: ${oc.env:SOCNAV_DATA_ROOT,null}
+metrics:                # paper (Metrics): personal circles r1, r2, r3 and the costs c1, c2, c3 inside them
+  social_radii_m: [0.5, 0.75, 1.0]
+  social_costs: [1.0, 0.5, 0.1]
+
+planner:                # the global grid path ORCA and SFM head along (crowd.planner.GridPlanner)
+  enabled: true
+  clearance_m: 0.3      # body radius 0.2 m + 0.1 m
+  resolution_m: 0.1
+  waypoint_reach_m: 0.5
+
+report:
+  plots: true
+  videos: 2             # episodes per scene and policy with a GIF (top view + depth view)
+  video_every: 2        # control steps per GIF frame
+  video_width_px: 480   # width of the top-view half of a GIF frame
+
+checkpoint: null        # a checkpoint file, a training run / multirun dir, or a list of them
+data_root: ${oc.env:SOCNAV_DATA_ROOT,null}  # the raw data; null = ../shared/data next to the repo
 out_dir: null           # null = <hydra run dir>/report
 workers: 1
 progress: true

@@ -1,9 +1,11 @@
 """The evaluator's row of ``python -m bench.run`` (bench/pending.py): closed-loop control steps/s.
 
 A real evaluation (``run_evaluation``: PyBullet scene, replayed crowd, metrics, report files) of the
-baseline policies on the first test-split episodes of Hotel, in one process; steps/s per core is
-control steps (10 Hz) per process CPU second of the episodes. DeepSocNav's rate depends on a
-checkpoint; it is in the throughput table of every report (see docs/results/).
+baseline policies on the first test-split episodes of Hotel, in one process, on a Hotel dataset the
+factory renders for it first (one recorded pedestrian: the evaluator replays the whole scene from
+the raw tracks the dataset names); steps/s per core is control steps (10 Hz) per process CPU
+second of the episodes. DeepSocNav's rate depends on a checkpoint; it is in the throughput table of
+every report (see docs/results/).
 """
 
 from __future__ import annotations
@@ -14,6 +16,8 @@ from pathlib import Path
 from common.paths import compose_config
 from evaluate.config import register_configs
 from evaluate.evaluation import run_evaluation
+from factory.config import register_configs as register_factory_configs
+from factory.run.pipeline import run_factory
 
 POLICIES = ("gt", "cv", "orca", "sfm")
 
@@ -22,12 +26,15 @@ def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:
     """(metric, value, note) rows: evaluator steps/s per core for each baseline policy."""
     episodes = 2 if quick else 12
     camera = ["camera.width_px=64", "camera.height_px=48"] if quick else []
+    register_factory_configs()
     register_configs()
-    cfg = compose_config("evaluate", [
-        f"policies=[{','.join(POLICIES)}]", "episodes.scenes=[hotel]", f"episodes.max_episodes={episodes}",
-        "report.videos=0", "progress=false", "workers=1", *camera,
-    ])
     with tempfile.TemporaryDirectory(prefix="bench-evaluate-") as tmp:
+        run_factory(compose_config("factory", ["+scene=hotel", "select.max_pedestrians=1", "progress=false",
+                                               f"out_dir={Path(tmp) / 'hotel-real'}", *camera]))
+        cfg = compose_config("evaluate", [
+            f"policies=[{','.join(POLICIES)}]", f"datasets.root={tmp}", "datasets.names=[hotel-real]",
+            f"episodes.max_episodes={episodes}", "report.videos=0", "progress=false", "workers=1", *camera,
+        ])
         result = run_evaluation(cfg, Path(tmp) / "report")
     rows = []
     for policy in POLICIES:

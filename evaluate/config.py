@@ -1,8 +1,14 @@
 """Typed schema of ``conf/evaluate.yaml`` (a misspelt key fails at compose time) and its checks.
 
-The scenes, camera and humans nodes reuse the factory's groups and schemas (``conf/scene``,
-``conf/camera``, ``conf/humans``): ``evaluate.yaml`` puts the BIWI scenes under ``scenes.<name>``
-through its defaults list (``scene@scenes.hotel: hotel``), so one run evaluates several scenes.
+Where the defaults live (one place each, ``conf/README.md``): the evaluator's own values
+(``datasets``, ``episodes``, ``metrics``, ``planner``, ``report``, the policies' settings) in the
+YAML files — ``conf/evaluate.yaml`` and ``conf/policies/<name>.yaml`` — so every field here is
+``MISSING``; the shared behaviour models' parameters in their ``crowd`` dataclasses
+(``OrcaParams``, ``SocialForceParams``: the policy YAMLs only wire other settings into them); the
+camera and bodies in the factory's groups (``conf/camera``, ``conf/humans``, with the factory's
+schemas), which must be the evaluated datasets' (checked in :mod:`evaluate.datasets`). The split
+and the crowd come from each dataset's ``manifest.json``, never from this config.
+
 :func:`validate_evaluate_config` checks values and raises :class:`~common.errors.ConfigError`
 naming the key.
 """
@@ -11,133 +17,96 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final, Optional
+from typing import Any
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig
 
 from common.errors import ConfigError
-from factory.config import CameraConfig, HumansConfig, SceneConfig, validate_camera
+from evaluate.policies.base import PlannerConfig
+from evaluate.policies.registry import PolicyConfig, policy_schemas
+from factory.config import CameraConfig, HumansConfig, validate_camera
 from factory.config import register_configs as register_factory_configs
 
-POLICY_NAMES: Final = ("deepsocnav", "orca", "sfm", "gt", "cv")
+
+@dataclass
+class DatasetsConfig:
+    """The factory datasets evaluated (one per scene): their manifests give the split and the crowd.
+
+    Attributes:
+        root: where the datasets are (the factory's default ``outputs/datasets``, relative to the
+            launch directory), or an absolute path or fsspec URL.
+        names: dataset directories relative to ``root`` (the factory's default names
+            ``<scene>-real``), or absolute paths / URLs.
+    """
+
+    root: str = MISSING
+    names: list[str] = MISSING
 
 
 @dataclass
 class EpisodesConfig:
     """Which pedestrians become episodes, and the rules of an episode (paper: online evaluation)."""
 
-    scenes: list[str] = field(default_factory=lambda: ["hotel", "eth"])  # keys of ``scenes``
-    split: str = "test"  # the factory's split (a seeded hash of scene, source, id)
-    seed: int = 0  # must equal the factory run's ``seed`` (defines the split)
-    test_fraction: float = 0.1  # must equal the factory run's ``test_fraction``
-    rate_hz: float = 10.0  # control rate (paper: 10 Hz); also the replay grid
-    max_episodes: Optional[int] = None  # per scene, the first N by ped id (quick runs, tests)
-    ped_ids: Optional[list[int]] = None  # only these pedestrians
-    min_start_goal_m: float = 1.5  # skip pedestrians that start this close to their goal
-    success_radius_m: float = 1.5  # paper: the goal is a circle of 1.5 m radius
-    end_on_success: bool = False  # True: the episode ends on entering the goal circle
-    arrival_radius_m: float = 0.1  # else it ends this close, or on moving away inside the circle
-    time_limit_factor: float = 2.0  # time limit = factor x GT duration + extra
-    time_limit_extra_s: float = 5.0
-    max_speed_mps: float = 2.0  # every policy's velocity is capped (GT replay excepted)
-    preferred_speed_mps: Optional[float] = None  # None = the replaced pedestrian's mean GT speed
+    split: str = MISSING  # the factory split evaluated (train | test), as each dataset's manifest drew it
+    rate_hz: float = MISSING  # control rate; must be the datasets' frame rate
+    max_episodes: int | None = MISSING  # per scene, the first N by ped id (quick runs, tests)
+    ped_ids: list[int] | None = MISSING  # only these pedestrians
+    min_start_goal_m: float = MISSING  # skip pedestrians that start this close to their goal
+    success_radius_m: float = MISSING
+    end_on_success: bool = MISSING
+    arrival_radius_m: float = MISSING
+    time_limit_factor: float = MISSING  # time limit = factor x GT duration + extra
+    time_limit_extra_s: float = MISSING
+    max_speed_mps: float = MISSING  # every policy's velocity is capped (GT replay excepted)
+    preferred_speed_mps: float | None = MISSING  # None = the replaced pedestrian's mean GT speed
 
 
 @dataclass
 class MetricsConfig:
-    """Social score circles (paper: r = 0.5, 0.75, 1.0 m cost 1, 0.5, 0.1), centre-to-centre."""
+    """Social score circles (centre-to-centre radii, increasing) and the cost of being inside each."""
 
-    social_radii_m: list[float] = field(default_factory=lambda: [0.5, 0.75, 1.0])
-    social_costs: list[float] = field(default_factory=lambda: [1.0, 0.5, 0.1])
-
-
-@dataclass
-class PlannerConfig:
-    """Global path for ORCA and SFM (crowd.GridPlanner); they head for the next waypoint."""
-
-    enabled: bool = True
-    clearance_m: float = 0.3  # body radius 0.2 m + 0.1 m
-    resolution_m: float = 0.1
-    waypoint_reach_m: float = 0.5
-
-
-@dataclass
-class OrcaPolicyConfig:
-    """ORCA with full knowledge of the others (crowd.OrcaParams; radius = humans.body_radius_m)."""
-
-    neighbor_dist_m: float = 10.0
-    max_neighbors: int = 10
-    time_horizon_s: float = 3.0
-    time_horizon_obst_s: float = 2.0
-    # ORCA keeps exactly the radius it is given; replayed neighbours that change velocity then graze
-    # the agent at 0.38-0.40 m centre distance (contacts, by the metric's 2 x 0.2 m), so it plans
-    # with this extra margin (chosen: 5 cm; RVO2 and CrowdNav agents also plan with a margin).
-    radius_margin_m: float = 0.05
-    seed: int = 0
-
-
-@dataclass
-class SfmPolicyConfig:
-    """Social Force Model (crowd.social_force: values and sources in its docstring)."""
-
-    relaxation_per_s: float = 2.3
-    agent_strength_mps2: float = 2.66
-    agent_range_m: float = 0.79
-    agent_distance_m: float = 0.4
-    agent_anisotropy: float = 0.59
-    obstacle_strength_mps2: float = 50.0
-    obstacle_range_m: float = 0.2
-    obstacle_distance_m: float = 0.0
-    obstacle_anisotropy: float = 1.0
-    fov_deg: float = 135.0
-    view_range_m: float = 7.0
-    anticipation_s: float = 2.0
-
-
-@dataclass
-class DeepSocNavConfig:
-    """The learned policy (loaded through train/)."""
-
-    device: str = "cpu"
-    threads: int = 1  # torch threads per worker process
+    social_radii_m: list[float] = MISSING
+    social_costs: list[float] = MISSING
 
 
 @dataclass
 class ReportConfig:
     """What goes into the report directory besides the tables."""
 
-    plots: bool = True
-    videos: int = 2  # episodes per scene and policy with a GIF (top view + depth view)
-    video_every: int = 2  # control steps per GIF frame
-    video_width_px: int = 480  # width of the top-view half of a GIF frame
+    plots: bool = MISSING
+    videos: int = MISSING  # episodes per scene and policy with a GIF (top view + depth view)
+    video_every: int = MISSING  # control steps per GIF frame
+    video_width_px: int = MISSING  # width of the top-view half of a GIF frame
 
 
 @dataclass
 class EvaluateConfig:
     """Top-level ``python -m evaluate.run`` config."""
 
-    scenes: dict[str, SceneConfig] = field(default_factory=dict)
+    datasets: DatasetsConfig = field(default_factory=DatasetsConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     humans: HumansConfig = field(default_factory=HumansConfig)
     episodes: EpisodesConfig = field(default_factory=EpisodesConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
-    orca: OrcaPolicyConfig = field(default_factory=OrcaPolicyConfig)
-    sfm: SfmPolicyConfig = field(default_factory=SfmPolicyConfig)
-    deepsocnav: DeepSocNavConfig = field(default_factory=DeepSocNavConfig)
     report: ReportConfig = field(default_factory=ReportConfig)
-    policies: list[str] = field(default_factory=lambda: ["orca", "sfm", "gt", "cv"])
-    checkpoint: Any = None  # a path, or a list of paths (ablation table); needed by deepsocnav
-    data_root: Optional[str] = None  # None = ../shared/data next to the repo (YAML default: $SOCNAV_DATA_ROOT)
-    out_dir: Optional[str] = None  # None = <hydra run dir>/report
-    workers: int = 1
-    progress: bool = True
+    policies: dict[str, PolicyConfig] = field(default_factory=dict)  # the ``policies`` group's selected options
+    # A path or a list of paths (ablation table); OmegaConf 2.3 has no Union[str, list[str]].
+    checkpoint: Any = MISSING
+    data_root: str | None = MISSING  # the raw data the datasets were made from; None = ../shared/data
+    out_dir: str | None = MISSING  # None = <hydra run dir>/report
+    workers: int = MISSING
+    progress: bool = MISSING
 
 
 def register_configs() -> None:
-    """Register the evaluate schema and the factory group schemas (idempotent)."""
+    """Register the evaluate schema, every policy schema and the factory group schemas (idempotent)."""
     register_factory_configs()
-    ConfigStore.instance().store(name="evaluate_schema", node=EvaluateConfig)
+    store = ConfigStore.instance()
+    store.store(name="evaluate_schema", node=EvaluateConfig)
+    for name, schema in policy_schemas().items():
+        store.store(group="policy_schema", name=name, node=schema)
 
 
 def _check(ok: bool, key: str, problem: str) -> None:
@@ -145,7 +114,7 @@ def _check(ok: bool, key: str, problem: str) -> None:
         raise ConfigError(key, problem)
 
 
-def checkpoints(cfg: Any) -> list[str]:
+def checkpoints(cfg: DictConfig) -> list[str]:
     """``checkpoint`` as a list of checkpoint files (empty when unset).
 
     A directory stands for the policy checkpoints under it: a training run dir's
@@ -178,17 +147,10 @@ def _expand_checkpoint_dir(path: str) -> list[str]:
     return [str(p) for p in found]
 
 
-def validate_evaluate_config(cfg: Any) -> None:
+def validate_evaluate_config(cfg: DictConfig) -> None:
     """Check a composed evaluate config; raises ConfigError naming the first bad key."""
+    _check(len(cfg.datasets.names) > 0, "datasets.names", "no dataset to evaluate")
     ep = cfg.episodes
-    _check(len(ep.scenes) > 0, "episodes.scenes", "no scene to evaluate")
-    for name in ep.scenes:
-        _check(
-            name in cfg.scenes,
-            "episodes.scenes",
-            f"scene {name!r} is not configured (have: {', '.join(cfg.scenes) or 'none'}); "
-            f"add it with +scene@scenes.{name}={name}",
-        )
     _check(ep.split in ("train", "test"), "episodes.split", f"must be train|test, got {ep.split!r}")
     _check(ep.rate_hz > 0, "episodes.rate_hz", f"must be > 0, got {ep.rate_hz}")
     _check(ep.success_radius_m > 0, "episodes.success_radius_m", "must be > 0")
@@ -201,13 +163,13 @@ def validate_evaluate_config(cfg: Any) -> None:
     radii, costs = list(cfg.metrics.social_radii_m), list(cfg.metrics.social_costs)
     _check(len(radii) == len(costs) > 0, "metrics.social_costs", "needs one cost per radius")
     _check(radii == sorted(radii) and radii[0] > 0, "metrics.social_radii_m", "must be increasing and > 0")
+    _check(cfg.planner.clearance_m >= 0, "planner.clearance_m", "must be >= 0")
+    _check(cfg.planner.resolution_m > 0, "planner.resolution_m", "must be > 0")
     validate_camera(cfg.camera)
     _check(cfg.workers >= 1, "workers", f"must be >= 1, got {cfg.workers}")
     _check(len(cfg.policies) > 0, "policies", "no policy to evaluate")
-    for name in cfg.policies:
-        _check(name in POLICY_NAMES, "policies", f"unknown policy {name!r}; known: {', '.join(POLICY_NAMES)}")
-    _check(len(set(cfg.policies)) == len(cfg.policies), "policies", "a policy is listed twice")
-    if "deepsocnav" in cfg.policies:
-        _check(bool(checkpoints(cfg)), "checkpoint", "deepsocnav needs checkpoint=PATH (or a list of paths)")
+    for name, policy in cfg.policies.items():
+        if policy.per_checkpoint:
+            _check(bool(checkpoints(cfg)), "checkpoint", f"{name} needs checkpoint=PATH (or a list of paths)")
     _check(cfg.report.videos >= 0, "report.videos", "must be >= 0")
     _check(cfg.report.video_every >= 1, "report.video_every", "must be >= 1")

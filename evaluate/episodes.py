@@ -1,7 +1,7 @@
 """Episodes from the factory's split, the replayed crowd, and the 10 Hz closed loop.
 
-One episode per pedestrian of the chosen split (default ``test``, the factory's seeded hash): the
-evaluated agent replaces that pedestrian. It starts at the pedestrian's first position, heading
+One episode per pedestrian of the chosen split (default ``test``, as the dataset's factory run drew
+it: :mod:`evaluate.datasets`): the evaluated agent replaces that pedestrian. It starts at the pedestrian's first position, heading
 and velocity, at its first frame on the replay grid (``frames / rate_hz``); its goal is the last
 observed position. Everyone else replays ground truth (non-reactive), exactly as the factory
 poses them. At every step ``k`` (time ``(first_frame + k) / rate_hz``):
@@ -10,8 +10,8 @@ poses them. At every step ``k`` (time ``(first_frame + k) / rate_hz``):
    animated body (when a world is used), and the agent's depth view is rendered with its own
    body hidden (for depth policies, and for the steps of a recorded video);
 2. every measure sees the state (agent position, crowd);
-3. the episode ends (:func:`end_reason`): on entering the goal circle (``success_radius_m``)
-   when ``end_on_success``; otherwise on coming within ``arrival_radius_m`` of the goal
+3. the episode ends (:meth:`~evaluate.types.EpisodeRules.end_reason`): on entering the goal
+   circle (``success_radius_m``) when ``end_on_success``; otherwise on coming within ``arrival_radius_m`` of the goal
    (``arrived``) or, inside the goal circle, on moving away from the goal again (``passed``: the
    closest approach is behind, so the FDE measures how precisely the goal was reached); at the
    latest at the time limit ``time_limit_factor x GT duration + time_limit_extra_s``;
@@ -26,95 +26,41 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Final
+from typing import Final
 
 import numpy as np
+from omegaconf import DictConfig
 
-from evaluate.replay import CrowdFrame, CrowdReplay
+from evaluate.metrics import Measure
+from evaluate.policies.base import Policy
+from evaluate.replay import CrowdReplay
+from evaluate.types import CrowdFrame, EpisodeRecord, EpisodeRules, EpisodeSpec, Observation, StepState
 from factory.render.humans import gait_phase_rad
 from factory.render.world import HumanPose, World
 from factory.sources.population import PosedTrack, gait_offset_rad
 from factory.sources.tracks import distance_walked_m
 
-if TYPE_CHECKING:
-    from evaluate.metrics import Measure
-    from evaluate.policies.base import Observation, Policy
-
 AGENT_KEY: Final = "__evaluated_agent__"  # the agent's body key in the World (no sample key has "__")
-_STEP_ROUNDING: Final = 1e-9  # time limit * rate within this of an integer counts as that integer
 
 
-@dataclass(frozen=True)
-class EpisodeSpec:
-    """One evaluated pedestrian.
-
-    Attributes:
-        index: position in the run's episode list.
-        scene: scene name.
-        key: the pedestrian's sample key (its body key in the replay).
-        ped_id, group_id: dataset id and group (``NO_GROUP`` = -1 when alone).
-        first_frame: replay-grid frame of the first position.
-        rate_hz: control and replay rate, Hz.
-        gt_positions_m: (N, 2) ground-truth positions on the grid, metres.
-        gt_velocities_mps: (N, 2) ground-truth velocities, m/s.
-        gt_headings_rad: (N,) ground-truth body yaw.
-        goal_m: (2,) the last observed position, metres.
-        time_limit_s: episode time limit, seconds.
-        preferred_speed_mps: cruising speed of the model baselines, m/s.
-    """
-
-    index: int
-    scene: str
-    key: str
-    ped_id: int
-    group_id: int
-    first_frame: int
-    rate_hz: float
-    gt_positions_m: np.ndarray
-    gt_velocities_mps: np.ndarray
-    gt_headings_rad: np.ndarray
-    goal_m: np.ndarray
-    time_limit_s: float
-    preferred_speed_mps: float
-
-    @property
-    def dt_s(self) -> float:
-        return 1.0 / self.rate_hz
-
-    @property
-    def gt_duration_s(self) -> float:
-        return (len(self.gt_positions_m) - 1) / self.rate_hz
-
-    @property
-    def max_steps(self) -> int:
-        """Steps until the time limit (the episode times out at this step)."""
-        return int(math.floor(self.time_limit_s * self.rate_hz + _STEP_ROUNDING))
-
-    @property
-    def gt_path_length_m(self) -> float:
-        return float(distance_walked_m(self.gt_positions_m)[-1])
-
-
-@dataclass(frozen=True)
-class EpisodeRules:
-    """How an episode ends and how the agent moves (from ``episodes`` and ``humans``)."""
-
-    success_radius_m: float = 1.5
-    end_on_success: bool = False
-    arrival_radius_m: float = 0.1
-    max_speed_mps: float = 2.0
-    standing_speed_mps: float = 0.1
-    stride_length_m: float = 1.4
+def episode_rules(cfg: DictConfig) -> EpisodeRules:
+    """The rules of a composed evaluate config (``episodes`` and ``humans``)."""
+    ep = cfg.episodes
+    return EpisodeRules(
+        success_radius_m=ep.success_radius_m, end_on_success=ep.end_on_success, arrival_radius_m=ep.arrival_radius_m,
+        max_speed_mps=ep.max_speed_mps, standing_speed_mps=cfg.humans.standing_speed_mps,
+        stride_length_m=cfg.humans.stride_length_m,
+    )
 
 
 def build_episodes(
-    scene: str, population: Sequence[PosedTrack], ep_cfg: Any, first_index: int = 0
+    scene: str, population: Sequence[PosedTrack], ep_cfg: DictConfig, first_index: int = 0
 ) -> tuple[list[EpisodeSpec], dict[str, int]]:
     """Episodes of one scene: its pedestrians of ``ep_cfg.split``, by ped id.
 
     Args:
         scene: scene name.
-        population: everyone in the scene (real posed tracks, from ``build_population``).
+        population: everyone in the scene (the dataset's real posed tracks, :mod:`evaluate.datasets`).
         ep_cfg: the ``episodes`` config node.
         first_index: index of the first episode (episodes of several scenes are numbered on).
 
@@ -151,51 +97,6 @@ def build_episodes(
     return episodes, skipped
 
 
-@dataclass(frozen=True)
-class StepState:
-    """What the measures see at one step.
-
-    Attributes:
-        step: control step k (0 = start).
-        t_s: time since the episode start, seconds.
-        position_m: (2,) agent position, metres.
-        crowd: the replayed pedestrians present.
-    """
-
-    step: int
-    t_s: float
-    position_m: np.ndarray
-    crowd: CrowdFrame
-
-
-@dataclass
-class EpisodeRecord:
-    """One policy's run of one episode.
-
-    Attributes:
-        policy: policy label.
-        episode: the episode's index.
-        positions_m: (K + 1, 2) agent positions at steps 0..K, metres.
-        headings_rad: (K + 1,) agent headings.
-        end: why it ended: ``success``, ``arrived``, ``passed`` or ``timeout`` (:func:`end_reason`).
-        metrics: measure results (see :mod:`evaluate.metrics`).
-        video_steps: (F,) steps of the recorded depth frames.
-        video_depth: (F, H, W) uint8 depth frames, 255 = ``max_range_m`` (empty if not recorded).
-        cpu_s, wall_s: process CPU and wall time of the episode, seconds.
-    """
-
-    policy: str
-    episode: int
-    positions_m: np.ndarray
-    headings_rad: np.ndarray
-    end: str
-    metrics: dict[str, float]
-    video_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    video_depth: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0), np.uint8))
-    cpu_s: float = 0.0
-    wall_s: float = 0.0
-
-
 @dataclass
 class _Agent:
     """The evaluated agent's kinematic state."""
@@ -225,45 +126,6 @@ def cap_speed(velocity_mps: np.ndarray, max_speed_mps: float) -> np.ndarray:
     v = np.nan_to_num(np.asarray(velocity_mps, float).reshape(2))
     speed = float(np.hypot(*v))
     return v * (max_speed_mps / speed) if speed > max_speed_mps else v
-
-
-def end_reason(
-    spec: EpisodeSpec, rules: EpisodeRules, step: int, position_m: np.ndarray, previous_m: np.ndarray | None = None
-) -> str | None:
-    """Why the episode ends at ``step``, or None (see the module docstring).
-
-    Args:
-        spec, rules: the episode and its rules.
-        step: the current step; position_m: (2,) the agent's position now, metres.
-        previous_m: (2,) its position at the previous step (None at step 0).
-
-    Returns:
-        ``success`` (entered the goal circle, with ``end_on_success``), ``arrived``, ``passed``,
-        ``timeout`` or None.
-    """
-    distance = float(np.hypot(*(position_m - spec.goal_m)))
-    if distance <= rules.success_radius_m:
-        if rules.end_on_success:
-            return "success"
-        if distance <= rules.arrival_radius_m:
-            return "arrived"
-        if previous_m is not None and distance > float(np.hypot(*(previous_m - spec.goal_m))):
-            return "passed"
-    if step >= spec.max_steps:
-        return "timeout"
-    return None
-
-
-def gt_end_step(spec: EpisodeSpec, rules: EpisodeRules) -> int:
-    """The step at which the ground truth itself would end the episode under ``rules``.
-
-    Its last sample when no rule fires earlier (past it the replay stands still).
-    """
-    gt = spec.gt_positions_m
-    for step in range(len(gt)):
-        if end_reason(spec, rules, step, gt[step], gt[step - 1] if step else None) is not None:
-            return step
-    return len(gt) - 1
 
 
 def run_episode(
@@ -307,7 +169,7 @@ def run_episode(
         for measure in measures.values():
             measure.update(state)
         trace.add(step, agent, depth if recording else None, world)
-        reason = end_reason(spec, rules, step, agent.position_m, trace.positions[-2] if step else None)
+        reason = rules.end_reason(spec, step, agent.position_m, trace.positions[-2] if step else None)
         if reason is not None:
             break
         velocity = np.asarray(policy.act(_observation(spec, step, agent, crowd, depth, policy)), float).reshape(2)
@@ -352,8 +214,6 @@ class _Trace:
 def _observation(
     spec: EpisodeSpec, step: int, agent: _Agent, crowd: CrowdFrame, depth_m: np.ndarray | None, policy: Policy
 ) -> Observation:
-    from evaluate.policies.base import Observation
-
     return Observation(
         step=step, t_s=step * spec.dt_s, dt_s=spec.dt_s, position_m=agent.position_m.copy(),
         velocity_mps=agent.velocity_mps.copy(), heading_rad=agent.heading_rad, goal_m=spec.goal_m,

@@ -1,10 +1,11 @@
-"""``run_evaluation(cfg, out_dir)``: scenes -> episodes -> (policy, episode) tasks -> report directory.
+"""``run_evaluation(cfg, out_dir)``: datasets -> episodes -> (policy, episode) tasks -> report directory.
 
-Order of work, so bad input fails before anything runs: validate the config, check every
-checkpoint loads, read the scenes (tracks, maps, geometry through the factory), build the
-populations with the factory's split and the episodes; then run the tasks (workers), and write
-the report: ``report.md``, ``report.html``, ``episodes.csv``, ``config.yaml``, ``plots/``,
-``videos/``.
+Order of work, so bad input fails before anything runs: validate the config, build every policy's
+factory from its config (``policies.<name>``), open the datasets (their manifests, the raw inputs
+they were made from, the factory's population and split: :mod:`evaluate.datasets`), check every
+checkpoint loads, fits the camera and never trained on the evaluated pedestrians; build the
+episodes; then run the tasks (workers), and write the report: ``report.md``, ``report.html``,
+``episodes.csv``, ``config.yaml``, ``plots/``, ``videos/``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import matplotlib.pyplot as plt
 from omegaconf import DictConfig, OmegaConf
@@ -22,11 +22,16 @@ from tqdm import tqdm
 
 from common.paths import resolve_data_root
 from evaluate.config import checkpoints, validate_evaluate_config
-from evaluate.episodes import CrowdReplay, EpisodeRecord, EpisodeRules, EpisodeSpec, build_episodes
+from evaluate.datasets import EvalDataset, check_unseen, open_datasets
+from evaluate.episodes import build_episodes, episode_rules
 from evaluate.paper import ablation_variant
 from evaluate.plots import SceneView, metrics_figure, trajectories_figure
+from evaluate.policies.deepsocnav import check_camera
+from evaluate.policies.registry import policy_factory
+from evaluate.replay import CrowdReplay
 from evaluate.report import (
     build_tables,
+    definitions,
     per_scene_table,
     summarise,
     throughput_table,
@@ -34,17 +39,15 @@ from evaluate.report import (
     to_markdown,
     write_episodes_csv,
 )
+from evaluate.types import EpisodeRecord, EpisodeSpec, PolicyEntry
 from evaluate.video import write_episode_gif
-from evaluate.workers import EvalSpec, PolicyEntry, SceneSpec, Task, run_tasks
+from evaluate.workers import EvalSpec, SceneSpec, Task, run_tasks
 from factory.render.camera import CameraSpec
-from factory.run.pipeline import build_population
 from factory.scene.geometry import walking_footprints
-from factory.scene.load import load_scene
 from factory.sources.homography import load_homography
 from factory.sources.population import max_concurrent
 
 log = logging.getLogger(__name__)
-_ORDER = ("gt", "orca", "sfm", "deepsocnav", "cv")  # report row order (the paper's, then cv)
 
 
 @dataclass
@@ -56,27 +59,32 @@ class EvaluationResult:
     records: list[EpisodeRecord]
     summary: dict[str, dict[str, float]]
     skipped: dict[str, int] = field(default_factory=dict)
+    datasets: dict[str, str] = field(default_factory=dict)  # scene -> the dataset evaluated
     wall_s: float = 0.0
     files: list[Path] = field(default_factory=list)
 
 
-def policy_entries(cfg: Any) -> list[PolicyEntry]:
-    """One entry per report row, in the paper's order; DeepSocNav once per checkpoint.
+def policy_entries(cfg: DictConfig) -> list[PolicyEntry]:
+    """One entry per report row, sorted by the policies' ``order``; a ``per_checkpoint`` policy once
+    per checkpoint.
 
-    With several checkpoints each is labelled ``deepsocnav[<variant>]`` (the paper's ablation name
+    With several checkpoints each is labelled ``<name>[<variant>]`` (the paper's ablation name
     found in its path, else its parent directory's name).
     """
     entries = []
-    for kind in sorted(cfg.policies, key=_ORDER.index):
-        if kind != "deepsocnav":
-            entries.append(PolicyEntry(kind, kind))
+    for name in sorted(cfg.policies, key=lambda n: (cfg.policies[n].order, n)):
+        node = cfg.policies[name]
+        make = policy_factory(name, node)
+        if not node.per_checkpoint:
+            entries.append(PolicyEntry(name, name, node.order, node.paper, None, make))
             continue
         paths = checkpoints(cfg)
         for path in paths:
-            label = "deepsocnav" if len(paths) == 1 else f"deepsocnav[{_checkpoint_name(path)}]"
+            label = name if len(paths) == 1 else f"{name}[{_checkpoint_name(path)}]"
             while label in {e.label for e in entries}:
                 label += "'"
-            entries.append(PolicyEntry(label, kind, str(Path(path).expanduser().resolve())))
+            entries.append(PolicyEntry(label, name, node.order, node.paper, str(Path(path).expanduser().resolve()),
+                                       make))
     return entries
 
 
@@ -88,39 +96,27 @@ def _checkpoint_name(path: str) -> str:
     return p.parent.parent.name if p.parent.name == "checkpoints" else p.parent.name or p.stem
 
 
-def _settings(cfg: Any) -> dict[str, dict[str, Any]]:
-    return {key: OmegaConf.to_container(cfg[key], resolve=True) for key in ("planner", "orca", "sfm", "deepsocnav", "camera")}
-
-
-def prepare_scenes(cfg: Any, data_root: Path) -> tuple[dict[str, SceneSpec], dict[str, SceneView], list[EpisodeSpec], dict[str, int]]:
-    """Read every evaluated scene; returns (scene specs, scene views, episodes, skipped counts)."""
+def prepare_scenes(
+    cfg: DictConfig, datasets: Sequence[EvalDataset], data_root: Path
+) -> tuple[dict[str, SceneSpec], dict[str, SceneView], list[EpisodeSpec], dict[str, int]]:
+    """The evaluated datasets as worker scenes, plot views and episodes; returns (scene specs, scene
+    views, episodes, skipped counts)."""
     specs, views, episodes, skipped = {}, {}, [], {}
-    for name in cfg.episodes.scenes:
-        scene_cfg = cfg.scenes[name]
-        scene = load_scene(scene_cfg, data_root)
-        population, _, scene_skipped = build_population(_population_cfg(cfg, name), scene)
+    for dataset in datasets:
+        name, scene, population = dataset.name, dataset.scene, dataset.population
         obstacles = tuple(scene.obstacles.polygons) + walking_footprints(scene.boxes)
-        specs[name] = SceneSpec(name, tuple(population), obstacles, tuple(scene.obstacles.bounds_m),
+        specs[name] = SceneSpec(name, population, obstacles, tuple(scene.obstacles.bounds_m),
                                 scene.map_urdf, scene.ground_urdf, max_concurrent(population) + 1)
         mine, why = build_episodes(name, population, cfg.episodes, first_index=len(episodes))
         episodes += mine
-        for reason, count in {**scene_skipped, **why}.items():
+        for reason, count in {**dataset.skipped, **why}.items():
             skipped[reason] = skipped.get(reason, 0) + count
-        views[name] = _scene_view(name, scene_cfg, data_root, obstacles, tuple(scene.obstacles.bounds_m))
-        log.info("scene %s: %d %s episodes (%s)", name, len(mine), cfg.episodes.split, why)
+        views[name] = _scene_view(name, dataset.scene_cfg, data_root, obstacles, tuple(scene.obstacles.bounds_m))
+        log.info("scene %s (%s): %d %s episodes (%s)", name, dataset.location, len(mine), cfg.episodes.split, why)
     return specs, views, episodes, skipped
 
 
-def _population_cfg(cfg: Any, scene: str) -> DictConfig:
-    """The factory config keys ``build_population`` reads: real tracks, the factory's split."""
-    return OmegaConf.create({
-        "scene": {"name": scene}, "rate_hz": cfg.episodes.rate_hz, "seed": cfg.episodes.seed,
-        "test_fraction": cfg.episodes.test_fraction, "humans": OmegaConf.to_container(cfg.humans, resolve=True),
-        "agents": "real", "select": {"ped_ids": None, "max_pedestrians": None},
-    })
-
-
-def _scene_view(name: str, scene_cfg: Any, data_root: Path, obstacles: tuple, bounds: tuple) -> SceneView:
+def _scene_view(name: str, scene_cfg: DictConfig, data_root: Path, obstacles: tuple, bounds: tuple) -> SceneView:
     image = homography = None
     if scene_cfg.reference_image and scene_cfg.homography:
         image = plt.imread(data_root / scene_cfg.reference_image)
@@ -128,14 +124,17 @@ def _scene_view(name: str, scene_cfg: Any, data_root: Path, obstacles: tuple, bo
     return SceneView(name, image, homography, obstacles, bounds)
 
 
-def _check_checkpoints(entries: Sequence[PolicyEntry], camera: dict[str, Any]) -> None:
-    """Fail before any episode runs if a checkpoint cannot be read or expects another camera."""
+def _check_checkpoints(entries: Sequence[PolicyEntry], camera: CameraSpec, datasets: Sequence[EvalDataset],
+                       split: str) -> None:
+    """Fail before any episode runs if a checkpoint cannot be read, expects another camera, or trained
+    on the pedestrians evaluated."""
     for entry in entries:
         if entry.checkpoint is not None:
-            from evaluate.policies.deepsocnav import check_camera
-            from train.checkpoint import read_checkpoint
+            from train.checkpoint import read_checkpoint  # torch: only with a checkpoint
 
-            check_camera(read_checkpoint(entry.checkpoint).inputs, camera, entry.checkpoint)
+            ckpt = read_checkpoint(entry.checkpoint)
+            check_camera(ckpt.inputs, camera, entry.checkpoint)
+            check_unseen(entry.checkpoint, ckpt.seen, datasets, split)
 
 
 def run_evaluation(cfg: DictConfig, out_dir: Path) -> EvaluationResult:
@@ -143,18 +142,17 @@ def run_evaluation(cfg: DictConfig, out_dir: Path) -> EvaluationResult:
     started = time.perf_counter()
     validate_evaluate_config(cfg)
     entries = policy_entries(cfg)
-    _check_checkpoints(entries, OmegaConf.to_container(cfg.camera, resolve=True))
+    camera = CameraSpec.from_config(cfg.camera)
     data_root = resolve_data_root(cfg.data_root)
-    scenes, views, episodes, skipped = prepare_scenes(cfg, data_root)
+    datasets = open_datasets(cfg, data_root)
+    _check_checkpoints(entries, camera, datasets, cfg.episodes.split)
+    scenes, views, episodes, skipped = prepare_scenes(cfg, datasets, data_root)
     videos = frozenset(e.index for name in scenes for e in [x for x in episodes if x.scene == name][: cfg.report.videos])
-    ep = cfg.episodes
-    rules = EpisodeRules(ep.success_radius_m, ep.end_on_success, ep.arrival_radius_m, ep.max_speed_mps,
-                         cfg.humans.standing_speed_mps, cfg.humans.stride_length_m)
     spec = EvalSpec(
-        scenes=scenes, episodes=tuple(episodes), policies={e.label: e for e in entries}, rules=rules,
-        camera=CameraSpec.from_config(cfg.camera), humans_cfg=OmegaConf.to_container(cfg.humans, resolve=True),
-        settings=_settings(cfg), social_radii_m=tuple(cfg.metrics.social_radii_m),
-        social_costs=tuple(cfg.metrics.social_costs), video_episodes=videos, video_every=cfg.report.video_every,
+        scenes=scenes, episodes=tuple(episodes), policies={e.label: e for e in entries}, rules=episode_rules(cfg),
+        camera=camera, humans=OmegaConf.to_object(cfg.humans), planner=OmegaConf.to_object(cfg.planner),
+        social_radii_m=tuple(cfg.metrics.social_radii_m), social_costs=tuple(cfg.metrics.social_costs),
+        video_episodes=videos, video_every=cfg.report.video_every,
     )
     tasks = [Task(e.label, episode.index) for episode in episodes for e in entries]
     records: list[EpisodeRecord] = []
@@ -164,14 +162,15 @@ def run_evaluation(cfg: DictConfig, out_dir: Path) -> EvaluationResult:
             bar.update(1)
     order = {e.label: i for i, e in enumerate(entries)}
     records.sort(key=lambda r: (order[r.policy], r.episode))
-    result = EvaluationResult(Path(out_dir), episodes, records, summarise(records, list(order)), skipped)
+    result = EvaluationResult(Path(out_dir), episodes, records, summarise(records, list(order)), skipped,
+                              {d.name: d.location for d in datasets})
     result.files = write_report(result, cfg, entries, views, scenes)
     result.wall_s = time.perf_counter() - started
     return result
 
 
 def write_report(
-    result: EvaluationResult, cfg: Any, entries: Sequence[PolicyEntry], views: dict[str, SceneView],
+    result: EvaluationResult, cfg: DictConfig, entries: Sequence[PolicyEntry], views: dict[str, SceneView],
     scenes: dict[str, SceneSpec],
 ) -> list[Path]:
     """Write the report directory; returns the files written."""
@@ -188,7 +187,7 @@ def write_report(
             path = out / "plots" / f"trajectories_{name}.png"
             trajectories_figure(path, view, result.episodes, result.records, labels)
             figures.append((f"{name}: trajectories per policy (green: success)", f"plots/{path.name}"))
-        metrics_figure(out / "plots" / "metrics.png", result.summary, {e.label: e.kind for e in entries})
+        metrics_figure(out / "plots" / "metrics.png", result.summary, entries)
         figures.append(("Main metrics per policy (dots: paper)", "plots/metrics.png"))
     files += [out / f for _, f in figures]
     files += _write_videos(result, cfg, views, scenes, figures)
@@ -198,21 +197,24 @@ def write_report(
               throughput_table(result.summary, entries, note)]
     skipped = ", ".join(f"{n} {why}" for why, n in sorted(result.skipped.items()) if n) or "none"
     ep = cfg.episodes
+    sources = ", ".join(f"{scene} ({location})" for scene, location in result.datasets.items())
     preamble = (
-        f"{len(result.episodes)} episodes ({ep.split} split of {', '.join(ep.scenes)}; pedestrians not evaluated: "
+        f"{len(result.episodes)} episodes ({ep.split} split of {sources}; pedestrians not evaluated: "
         f"{skipped}), {len(entries)} policies, {ep.rate_hz:g} Hz control, success radius {ep.success_radius_m} m, "
         f"time limit {ep.time_limit_factor:g} x GT duration + {ep.time_limit_extra_s:g} s, max speed "
         f"{ep.max_speed_mps} m/s, episodes end on success: {ep.end_on_success}.\n"
         "Resolved config: config.yaml; per-episode numbers: episodes.csv."
     )
     title = "Closed-loop evaluation"
-    (out / "report.md").write_text(to_markdown(title, preamble, tables, figures))
-    (out / "report.html").write_text(to_html(title, preamble, tables, figures))
+    terms = definitions(cfg.metrics.social_radii_m, cfg.metrics.social_costs, cfg.humans.body_radius_m,
+                        ep.success_radius_m)
+    (out / "report.md").write_text(to_markdown(title, preamble, tables, figures, terms))
+    (out / "report.html").write_text(to_html(title, preamble, tables, figures, terms))
     return [out / "report.md", out / "report.html", *files]
 
 
 def _write_videos(
-    result: EvaluationResult, cfg: Any, views: dict[str, SceneView], scenes: dict[str, SceneSpec],
+    result: EvaluationResult, cfg: DictConfig, views: dict[str, SceneView], scenes: dict[str, SceneSpec],
     figures: list[tuple[str, str]],
 ) -> list[Path]:
     recorded = [r for r in result.records if len(r.video_steps)]
@@ -226,7 +228,8 @@ def _write_videos(
         safe = record.policy.replace("[", "_").replace("]", "").replace("'", "x")
         path = result.out_dir / "videos" / f"{episode.scene}_{episode.ped_id:04d}_{safe}.gif"
         write_episode_gif(path, views[episode.scene], episode, record, replays[episode.scene],
-                          cfg.episodes.success_radius_m, cfg.humans.body_radius_m, cfg.report.video_width_px)
+                          cfg.episodes.success_radius_m, cfg.humans.body_radius_m, cfg.camera.hfov_deg,
+                          cfg.report.video_width_px)
         figures.append((f"{episode.scene} pedestrian {episode.ped_id}: {record.policy}", f"videos/{path.name}"))
         paths.append(path)
     return paths

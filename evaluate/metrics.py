@@ -12,30 +12,24 @@ holds a dict of them (:func:`standard_measures`) and merges their results into o
 from __future__ import annotations
 
 from collections.abc import Hashable, Iterable, Sequence
-from typing import TYPE_CHECKING, Final, Protocol
+from typing import Protocol
 
 import numpy as np
 import shapely
 from numpy.typing import ArrayLike
 
-if TYPE_CHECKING:
-    from evaluate.episodes import EpisodeRules, EpisodeSpec, StepState
-
-SOCIAL_RADII_M: Final = (0.5, 0.75, 1.0)  # paper (Metrics): personal circles r1, r2, r3
-SOCIAL_COSTS: Final = (1.0, 0.5, 0.1)  # paper: costs c1, c2, c3 of being inside them
-NO_GROUP: Final = -1  # factory.sources.tracks.NO_GROUP
-
+from evaluate.types import EpisodeRules, EpisodeSpec, StepState
+from factory.sources.tracks import NO_GROUP
 
 # ---------------------------------------------------------------------------------- functions
 
 
-def social_costs(
-    distances_m: ArrayLike, radii_m: Sequence[float] = SOCIAL_RADII_M, costs: Sequence[float] = SOCIAL_COSTS
-) -> np.ndarray:
+def social_costs(distances_m: ArrayLike, radii_m: Sequence[float], costs: Sequence[float]) -> np.ndarray:
     """Cost of each pedestrian, by the innermost personal circle the agent is in.
 
     The agent is inside circle ``l`` when the centre distance is strictly below ``r_l``; the
-    innermost such circle sets the cost (0.3 m -> 1, 0.6 m -> 0.5, 0.9 m -> 0.1, 1.0 m -> 0).
+    innermost such circle sets the cost (the paper's circles 0.5 / 0.75 / 1.0 m with costs
+    1 / 0.5 / 0.1: 0.3 m -> 1, 0.6 m -> 0.5, 0.9 m -> 0.1, 1.0 m -> 0).
 
     Args:
         distances_m: (M,) centre distances to the pedestrians, metres.
@@ -52,13 +46,13 @@ def social_costs(
 
 
 def step_social_cost(
-    agent_xy_m: ArrayLike, others_xy_m: ArrayLike,
-    radii_m: Sequence[float] = SOCIAL_RADII_M, costs: Sequence[float] = SOCIAL_COSTS,
+    agent_xy_m: ArrayLike, others_xy_m: ArrayLike, radii_m: Sequence[float], costs: Sequence[float]
 ) -> float:
     """Per-step social cost: the sum of :func:`social_costs` over the pedestrians present.
 
     Args:
         agent_xy_m: (2,) agent position; others_xy_m: (M, 2) pedestrians present, metres.
+        radii_m, costs: the personal circles, as for :func:`social_costs`.
     """
     others = np.asarray(others_xy_m, float).reshape(-1, 2)
     if len(others) == 0:
@@ -182,8 +176,7 @@ class SocialScore:
     group (``groups.txt``) do not count; an agent walking alone is unaffected.
     """
 
-    def __init__(self, ignore_group_mates: bool = False, radii_m: Sequence[float] = SOCIAL_RADII_M,
-                 costs: Sequence[float] = SOCIAL_COSTS) -> None:
+    def __init__(self, radii_m: Sequence[float], costs: Sequence[float], ignore_group_mates: bool = False) -> None:
         self.ignore_group_mates, self.radii_m, self.costs = ignore_group_mates, tuple(radii_m), tuple(costs)
         self.key = "social_score_nogroup" if ignore_group_mates else "social_score"
         self._group, self._steps = NO_GROUP, []
@@ -271,11 +264,11 @@ class DisplacementError:
 
 class PathLength:
     """``path_length_m`` and ``path_length_ratio``: :func:`path_length_ratio` over the ground truth
-    up to where it would itself end the episode under the same rules (``gt_end_step``), so the
+    up to where it would itself end the episode under the same rules (``EpisodeRules.gt_end_step``), so the
     replay scores exactly 1.
 
     Args:
-        rules: the episode rules (an ``EpisodeRules``); None = the whole GT track.
+        rules: the episode rules; None = the whole GT track.
     """
 
     def __init__(self, rules: EpisodeRules | None = None) -> None:
@@ -283,9 +276,7 @@ class PathLength:
         self._gt, self._xy = np.zeros((0, 2)), []
 
     def reset(self, episode: EpisodeSpec) -> None:
-        from evaluate.episodes import gt_end_step
-
-        end = len(episode.gt_positions_m) - 1 if self.rules is None else gt_end_step(episode, self.rules)
+        end = len(episode.gt_positions_m) - 1 if self.rules is None else self.rules.gt_end_step(episode)
         self._gt, self._xy = episode.gt_positions_m[: end + 1], []
 
     def update(self, state: StepState) -> None:
@@ -312,13 +303,20 @@ class MinPedestrianDistance:
 
 
 def standard_measures(
-    body_radius_m: float, rules: EpisodeRules, obstacles: ObstacleContact | None = None,
-    radii_m: Sequence[float] = SOCIAL_RADII_M, costs: Sequence[float] = SOCIAL_COSTS,
+    body_radius_m: float, rules: EpisodeRules, radii_m: Sequence[float], costs: Sequence[float],
+    obstacles: ObstacleContact | None = None,
 ) -> dict[str, Measure]:
-    """Every measure of the report, by name (fresh objects: one set per running episode)."""
+    """Every measure of the report, by name (fresh objects: one set per running episode).
+
+    Args:
+        body_radius_m: every body's radius (contacts at twice it), metres.
+        rules: the episode rules (success radius, where the ground truth would end).
+        radii_m, costs: the social score's circles (``metrics`` config).
+        obstacles: the scene's obstacle contact test (None = no obstacles).
+    """
     return {
-        "social": SocialScore(False, radii_m, costs),
-        "social_nogroup": SocialScore(True, radii_m, costs),
+        "social": SocialScore(radii_m, costs),
+        "social_nogroup": SocialScore(radii_m, costs, ignore_group_mates=True),
         "collisions": Collisions(body_radius_m, obstacles),
         "goal": GoalReaching(rules.success_radius_m),
         "ade": DisplacementError(),

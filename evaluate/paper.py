@@ -13,14 +13,16 @@ from __future__ import annotations
 import re
 from typing import Final
 
-# policy kind -> (social score, collisions, success)
+from evaluate.types import PolicyEntry
+
+# paper row (a policy config's ``paper`` key) -> (social score, collisions, success)
 SOCIAL: Final = {
     "gt": (0.034, None, None),
     "orca": (0.067, None, 1.0),
     "sfm": (0.054, 0.037, 1.0),
     "deepsocnav": (0.040, 0.018, 1.0),
 }
-# policy kind -> (ADE m, FDE m)
+# paper row -> (ADE m, FDE m)
 DISTANCE: Final = {
     "orca": (0.20, 0.20),
     "sfm": (0.20, 0.16),
@@ -35,7 +37,31 @@ ABLATION: Final = {
     "halfPreTrain": (0.041, 0.056, 0.27, 0.34),
     "noPreTrain": (0.047, 0.094, 0.33, 0.41),
 }
-PAPER_NAMES: Final = {"gt": "GT", "orca": "RVO", "sfm": "SFM", "deepsocnav": "DeepSocNav", "navigan": "NaviGAN"}
+
+
+def paper_numbers(entry: PolicyEntry, checkpoint_rows: int, ablations: bool = False) -> dict[str, float | None]:
+    """The paper's numbers a report row compares with (None = the paper has none).
+
+    A row compares with its policy's ``paper`` row, except that among several checkpoint rows only
+    the ``full`` variant does; with ``ablations`` the other variants compare with their ablation row.
+
+    Args:
+        entry: the row.
+        checkpoint_rows: how many rows of the report are checkpoints.
+        ablations: fall back to the ablation row of the variant named in the label.
+
+    Returns:
+        ``social_score``, ``collisions``, ``success``, ``ade_m``, ``fde_m`` -> value or None.
+    """
+    variant = ablation_variant(entry.label)
+    main = entry.checkpoint is None or checkpoint_rows == 1 or variant == "full"
+    if main:
+        social, distance = SOCIAL.get(entry.paper or "", (None,) * 3), DISTANCE.get(entry.paper or "", (None,) * 2)
+    else:
+        row = ABLATION.get(variant or "", (None,) * 4) if ablations else (None,) * 4
+        social, distance = (row[0], row[1], None), (row[2], row[3])
+    return {"social_score": social[0], "collisions": social[1], "success": social[2], "ade_m": distance[0],
+            "fde_m": distance[1]}
 
 
 def ablation_variant(text: str) -> str | None:

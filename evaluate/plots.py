@@ -14,12 +14,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from evaluate.episodes import EpisodeRecord, EpisodeSpec  # noqa: E402
-from evaluate.paper import ABLATION, DISTANCE, SOCIAL, ablation_variant  # noqa: E402
-from factory.sources.homography import Homography  # noqa: E402
+from evaluate.paper import paper_numbers
+from evaluate.types import EpisodeRecord, EpisodeSpec, PolicyEntry
+from factory.sources.homography import Homography
 
 
 @dataclass(frozen=True)
@@ -94,34 +94,24 @@ def trajectories_figure(
     plt.close(fig)
 
 
-_BARS = (
-    ("social_score", "Social score", "social"), ("collisions", "Collisions / episode", "collisions"),
-    ("success", "Success", "success"), ("ade_m", "ADE [m]", "ade"), ("fde_m", "FDE [m]", "fde"),
-    ("path_length_ratio", "Path length ratio", None),
+_BARS = (  # (summary key, title); the paper's value is the same key of evaluate.paper.paper_numbers
+    ("social_score", "Social score"), ("collisions", "Collisions / episode"), ("success", "Success"),
+    ("ade_m", "ADE [m]"), ("fde_m", "FDE [m]"), ("path_length_ratio", "Path length ratio"),
 )
 
 
-def _paper_value(kind: str, label: str, what: str | None, several: bool) -> float | None:
-    if what is None:
-        return None
-    if kind == "deepsocnav" and several:
-        p = ABLATION.get(ablation_variant(label) or "", None)
-        return None if p is None else {"social": p[0], "collisions": p[1], "ade": p[2], "fde": p[3]}.get(what)
-    social, distance = SOCIAL.get(kind, (None,) * 3), DISTANCE.get(kind, (None,) * 2)
-    return {"social": social[0], "collisions": social[1], "success": social[2], "ade": distance[0],
-            "fde": distance[1]}.get(what)
-
-
-def metrics_figure(path: Path, summary: dict[str, dict[str, float]], kinds: dict[str, str]) -> None:
-    """Bar per policy for the main metrics; black dots: the paper's published value."""
+def metrics_figure(path: Path, summary: dict[str, dict[str, float]], entries: Sequence[PolicyEntry]) -> None:
+    """Bar per policy for the main metrics; black dots: the paper's published value (ablation rows
+    for the checkpoint variants other than ``full``)."""
     labels = list(summary)
-    several = sum(k == "deepsocnav" for k in kinds.values()) > 1
+    rows = sum(e.checkpoint is not None for e in entries)
+    papers = {e.label: paper_numbers(e, rows, ablations=True) for e in entries}
     fig, axes = plt.subplots(2, 3, figsize=(14, 7), dpi=90)
     x = np.arange(len(labels))
-    for ax, (key, title, what) in zip(axes.ravel(), _BARS):
+    for ax, (key, title) in zip(axes.ravel(), _BARS):
         values = [summary[label].get(key, math.nan) for label in labels]
         ax.bar(x, np.nan_to_num(values), color="tab:blue")
-        paper = [_paper_value(kinds[label], label, what, several) for label in labels]
+        paper = [papers[label].get(key) for label in labels]
         px = [i for i, v in enumerate(paper) if v is not None]
         if px:
             ax.plot(px, [paper[i] for i in px], "ko", label="paper")

@@ -3,41 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import numpy as np
 
-from factory.render.world import HumanPose
+from evaluate.types import CrowdFrame
 from factory.sources.population import PosedTrack
-
-
-@dataclass(frozen=True)
-class CrowdFrame:
-    """The replayed pedestrians present at one frame (the evaluated one excluded).
-
-    Attributes:
-        keys: (M,) body keys.
-        positions_m: (M, 2) metres; velocities_mps: (M, 2) m/s; headings_rad: (M,).
-        group_ids: (M,) int, -1 = alone.
-        gait_phase_rad: (M,); walking: (M,) bool.
-    """
-
-    keys: tuple[str, ...]
-    positions_m: np.ndarray
-    velocities_mps: np.ndarray
-    headings_rad: np.ndarray
-    group_ids: np.ndarray
-    gait_phase_rad: np.ndarray
-    walking: np.ndarray
-
-    def poses(self) -> dict[str, HumanPose]:
-        """Body poses for :meth:`World.set_humans`."""
-        return {
-            key: HumanPose(float(x), float(y), float(h), float(g), bool(w))
-            for key, (x, y), h, g, w in zip(
-                self.keys, self.positions_m, self.headings_rad, self.gait_phase_rad, self.walking
-            )
-        }
 
 
 class CrowdReplay:

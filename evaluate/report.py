@@ -19,24 +19,34 @@ from typing import Final
 
 import numpy as np
 
-from evaluate.episodes import EpisodeRecord, EpisodeSpec
-from evaluate.paper import ABLATION, DISTANCE, SOCIAL, ablation_variant
-from evaluate.workers import PolicyEntry
+from evaluate.paper import ABLATION, DISTANCE, ablation_variant, paper_numbers
+from evaluate.types import EpisodeRecord, EpisodeSpec, PolicyEntry
 
 METRIC_KEYS: Final = (
     "social_score", "social_score_nogroup", "ped_collisions", "obstacle_collisions", "collisions", "collided",
     "success", "time_to_goal_s", "ade_m", "fde_m", "closest_goal_m", "path_length_m", "path_length_ratio",
     "min_ped_distance_m", "duration_s",
 )
-DEFINITIONS: Final = """\
-- **Social score**: at each step, each replayed pedestrian present costs 1 / 0.5 / 0.1 when the agent is
-  within 0.5 / 0.75 / 1.0 m of it (centre to centre, innermost circle); the per-step cost is the sum over
+
+
+def definitions(radii_m: Sequence[float], costs: Sequence[float], body_radius_m: float, success_radius_m: float) -> str:
+    """The report's metric definitions (Markdown list) for the configured circles, bodies and goal.
+
+    Args:
+        radii_m, costs: the social score's circles (``metrics``), metres; body_radius_m: ``humans``;
+        success_radius_m: the goal circle (``episodes``), metres.
+    """
+    circles, prices = " / ".join(f"{float(r)}" for r in radii_m), " / ".join(f"{c:g}" for c in costs)
+    return f"""\
+- **Social score**: at each step, each replayed pedestrian present costs {prices} when the agent is
+  within {circles} m of it (centre to centre, innermost circle); the per-step cost is the sum over
   pedestrians; an episode's score is the mean per-step cost over its steps; the table shows the mean over
   episodes. *No group mates*: the same without the agent's own group (`groups.txt`).
 - **Collisions**: contact events per episode (a run of consecutive steps in contact counts once) with a
-  pedestrian (centre distance < 2 x body radius) or an obstacle (centre within a body radius of a map
-  polygon or authored footprint); *episodes with a collision*: fraction.
-- **Success**: fraction of episodes that came within the success radius of the goal before the time limit.
+  pedestrian (centre distance < {2 * body_radius_m:g} m, twice the body radius) or an obstacle (centre within
+  the body radius {body_radius_m:g} m of a map polygon or authored footprint); *episodes with a collision*: fraction.
+- **Success**: fraction of episodes that came within {success_radius_m:g} m (the success radius) of the goal
+  before the time limit.
 - **ADE**: mean distance to the replaced pedestrian's ground truth at the same timestamps, while both exist.
   **FDE**: distance to the goal at the end of the episode.
 - **Time to goal**: seconds to enter the goal circle (successful episodes). **Path length ratio**: agent path
@@ -81,37 +91,26 @@ def fmt(value: float | None, digits: int = 3) -> str:
     return f"{value:.{digits}f}"
 
 
-def _paper_key(entry: PolicyEntry, deepsocnav_rows: int) -> str | None:
-    """Which paper row an entry compares with (DeepSocNav: the single or the ``full`` checkpoint)."""
-    if entry.kind != "deepsocnav":
-        return entry.kind
-    if deepsocnav_rows == 1 or ablation_variant(entry.label) == "full":
-        return "deepsocnav"
-    return None
-
-
 def build_tables(summary: dict[str, dict[str, float]], entries: Sequence[PolicyEntry]) -> list[Table]:
     """The paper's three tables (ablations only with several checkpoints) plus ours."""
-    n_dsn = sum(e.kind == "deepsocnav" for e in entries)
+    ablation = [e for e in entries if e.checkpoint is not None]
     social, distance = [], []
     for e in entries:
-        s, key = summary[e.label], _paper_key(e, n_dsn)
-        ps, pc, pw = SOCIAL.get(key, (None, None, None))
-        social.append([e.label, fmt(s["social_score"]), fmt(ps), fmt(s["social_score_nogroup"]), fmt(s["collisions"]),
-                       fmt(pc), fmt(s["collided"]), fmt(s["success"]), fmt(pw)])
-        pa, pf = DISTANCE.get(key, (None, None))
-        distance.append([e.label, fmt(s["ade_m"], 2), fmt(pa, 2), fmt(s["fde_m"], 2), fmt(pf, 2)])
+        s, p = summary[e.label], paper_numbers(e, len(ablation))
+        social.append([e.label, fmt(s["social_score"]), fmt(p["social_score"]), fmt(s["social_score_nogroup"]),
+                       fmt(s["collisions"]), fmt(p["collisions"]), fmt(s["collided"]), fmt(s["success"]),
+                       fmt(p["success"])])
+        distance.append([e.label, fmt(s["ade_m"], 2), fmt(p["ade_m"], 2), fmt(s["fde_m"], 2), fmt(p["fde_m"], 2)])
     distance.append(["NaviGAN (paper only)", "-", fmt(DISTANCE["navigan"][0], 2), "-", fmt(DISTANCE["navigan"][1], 2)])
     tables = [
         Table("Social results (paper: Social results in online evaluation)",
               ["Model", "Social score", "paper", "Social (no group mates)", "Collisions / episode", "paper",
                "Episodes with a collision", "Success", "paper"], social,
-              "Paper rows: GT, RVO (Unity NavMesh; ours: RVO2 ORCA), SFM, DeepSocNav; cv has no paper row. The "
-              "paper does not say whether the agent's group mates count: 'no group mates' leaves them out."),
+              "Paper rows: GT, RVO (Unity NavMesh; ours: RVO2 ORCA), SFM, DeepSocNav" + _no_paper_row(entries)
+              + ". The paper does not say whether the agent's group mates count: 'no group mates' leaves them out."),
         Table("Distance results (paper: Distance relative to GT during testing)",
               ["Model", "ADE [m]", "paper", "FDE [m]", "paper"], distance),
     ]
-    ablation = [e for e in entries if e.kind == "deepsocnav"]
     if len(ablation) > 1:
         rows = []
         for e in ablation:
@@ -130,6 +129,14 @@ def build_tables(summary: dict[str, dict[str, float]], entries: Sequence[PolicyE
                           f"{fmt(summary[e.label]['ped_collisions'])} / {fmt(summary[e.label]['obstacle_collisions'])}"]
                          for e in entries]))
     return tables
+
+
+def _no_paper_row(entries: Sequence[PolicyEntry]) -> str:
+    """``; cv has no paper row`` for the rows whose policy config names no paper row."""
+    names = [e.label for e in entries if e.paper is None]
+    if not names:
+        return ""
+    return f"; {', '.join(names)} {'has' if len(names) == 1 else 'have'} no paper row"
 
 
 def throughput_table(summary: dict[str, dict[str, float]], entries: Sequence[PolicyEntry], note: str) -> Table:
@@ -155,21 +162,23 @@ def per_scene_table(records: Sequence[EpisodeRecord], episodes: Sequence[Episode
                                "FDE [m]"], rows)
 
 
-def to_markdown(title: str, preamble: str, tables: Sequence[Table], figures: Sequence[tuple[str, str]]) -> str:
-    """The report as Markdown (``figures``: (caption, relative path))."""
+def to_markdown(
+    title: str, preamble: str, tables: Sequence[Table], figures: Sequence[tuple[str, str]], terms: str
+) -> str:
+    """The report as Markdown (``figures``: (caption, relative path); ``terms``: :func:`definitions`)."""
     lines = [f"# {title}", "", preamble.rstrip(), ""]
     for t in tables:
         lines += [f"## {t.title}", "", "| " + " | ".join(t.headers) + " |", "|" + "---|" * len(t.headers)]
         lines += ["| " + " | ".join(row) + " |" for row in t.rows]
         lines += ["", t.note, ""] if t.note else [""]
-    lines += ["## Definitions", "", DEFINITIONS]
+    lines += ["## Definitions", "", terms]
     if figures:
         lines += ["## Figures", ""] + [f"![{cap}]({path})" for cap, path in figures] + [""]
     return "\n".join(lines)
 
 
-def to_html(title: str, preamble: str, tables: Sequence[Table], figures: Sequence[tuple[str, str]]) -> str:
-    """The report as one self-contained HTML page (images referenced relatively)."""
+def to_html(title: str, preamble: str, tables: Sequence[Table], figures: Sequence[tuple[str, str]], terms: str) -> str:
+    """The report as one self-contained HTML page (images referenced relatively; ``terms``: :func:`definitions`)."""
     esc = html.escape
     parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title><style>"
              "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin:1em 0}"
@@ -181,7 +190,7 @@ def to_html(title: str, preamble: str, tables: Sequence[Table], figures: Sequenc
         parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in t.rows]
         parts.append("</table>" + (f"<p><i>{esc(t.note)}</i></p>" if t.note else ""))
     parts.append("<h2>Definitions</h2><ul>")
-    items = re.split(r"^- ", DEFINITIONS.replace("\n  ", " "), flags=re.MULTILINE)
+    items = re.split(r"^- ", terms.replace("\n  ", " "), flags=re.MULTILINE)
     parts += [f"<li>{_inline_html(item.strip())}</li>" for item in items if item.strip()]
     parts.append("</ul>")
     for caption, path in figures:

@@ -2,7 +2,7 @@
 
 Top view: the scene's reference image (or a blank metre canvas), the goal circle, the ground-truth
 path (grey), the agent's path so far, the replayed pedestrians (white discs of body radius; group
-mates cyan), the agent (orange, with its heading and the 135 deg field of view edges). Depth view:
+mates cyan), the agent (orange, with its heading and the camera's field of view edges). Depth view:
 the frames recorded in the worker (near = dark, ``max_range_m`` = white). Written with Pillow.
 """
 
@@ -15,8 +15,9 @@ from typing import Final
 import numpy as np
 from PIL import Image, ImageDraw
 
-from evaluate.episodes import CrowdReplay, EpisodeRecord, EpisodeSpec
 from evaluate.plots import SceneView
+from evaluate.replay import CrowdReplay
+from evaluate.types import EpisodeRecord, EpisodeSpec
 
 _CANVAS_PX_PER_M: Final = 20.0  # scale of the blank canvas of scenes drawn in metres
 _AGENT: Final = (255, 140, 0)
@@ -69,7 +70,7 @@ def _circle(draw: ImageDraw.ImageDraw, mapper: _Mapper, centre_m: np.ndarray, ra
 
 def _top_view(
     mapper: _Mapper, spec: EpisodeSpec, record: EpisodeRecord, step: int, replay: CrowdReplay,
-    success_radius_m: float, body_radius_m: float,
+    success_radius_m: float, body_radius_m: float, hfov_deg: float,
 ) -> Image.Image:
     frame = mapper.background.copy()
     draw = ImageDraw.Draw(frame)
@@ -84,7 +85,8 @@ def _top_view(
     here, heading = record.positions_m[step], float(record.headings_rad[step])
     (cx, cy), r = mapper(here)[0], mapper.radius_px(here, body_radius_m)
     draw.ellipse([cx - r, cy - r, cx + r, cy + r], fill=_AGENT)
-    for offset, length in ((0.0, 1.0), (math.radians(67.5), 2.0), (-math.radians(67.5), 2.0)):
+    half = math.radians(hfov_deg) / 2.0
+    for offset, length in ((0.0, 1.0), (half, 2.0), (-half, 2.0)):
         tip = here + length * np.array([math.cos(heading + offset), math.sin(heading + offset)])
         draw.line([tuple(mapper(here)[0]), tuple(mapper(tip)[0])], fill=_AGENT, width=1)
     return frame
@@ -106,9 +108,14 @@ def _palette(background: Image.Image) -> Image.Image:
 
 def write_episode_gif(
     path: Path, view: SceneView, spec: EpisodeSpec, record: EpisodeRecord, replay: CrowdReplay,
-    success_radius_m: float, body_radius_m: float, width_px: int = 480,
+    success_radius_m: float, body_radius_m: float, hfov_deg: float, width_px: int,
 ) -> None:
     """Write one episode's GIF (one frame per recorded depth frame, at the recording rate).
+
+    Args:
+        success_radius_m: the goal circle drawn; body_radius_m: the bodies' discs, metres.
+        hfov_deg: the camera's field of view (its edges drawn from the agent).
+        width_px: width of the top view.
 
     Raises:
         ValueError: the record holds no video frames.
@@ -119,7 +126,7 @@ def write_episode_gif(
     palette = _palette(mapper.background)
     frames = []
     for step, depth in zip(record.video_steps, record.video_depth):
-        top = _top_view(mapper, spec, record, int(step), replay, success_radius_m, body_radius_m)
+        top = _top_view(mapper, spec, record, int(step), replay, success_radius_m, body_radius_m, hfov_deg)
         h = top.height
         depth_img = Image.fromarray(depth).convert("RGB")
         depth_img = depth_img.resize((max(1, round(depth.shape[1] * h / depth.shape[0])), h), Image.NEAREST)

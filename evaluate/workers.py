@@ -10,18 +10,20 @@ from __future__ import annotations
 
 import logging
 import multiprocessing
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from common.errors import FactoryError
-from evaluate.episodes import CrowdReplay, EpisodeRecord, EpisodeRules, EpisodeSpec, run_episode
+from evaluate.episodes import run_episode
 from evaluate.metrics import ObstacleContact, standard_measures
-from evaluate.policies import Policy, PolicyContext, make_policy
+from evaluate.policies import PlannerConfig, Policy, PolicyContext
+from evaluate.replay import CrowdReplay
+from evaluate.types import EpisodeRecord, EpisodeRules, EpisodeSpec, PolicyEntry
+from factory.config import HumansConfig
 from factory.render.camera import CameraSpec
 from factory.render.world import World
 from factory.sources.population import PosedTrack
@@ -56,25 +58,16 @@ class SceneSpec:
 
 
 @dataclass(frozen=True)
-class PolicyEntry:
-    """One row of the report: a policy kind, its label and (DeepSocNav) its checkpoint."""
-
-    label: str
-    kind: str
-    checkpoint: str | None = None
-
-
-@dataclass(frozen=True)
 class EvalSpec:
     """Everything a worker needs (picklable, sent once per worker).
 
     Attributes:
         scenes: name -> scene.
         episodes: all episodes, by index.
-        policies: label -> entry.
+        policies: label -> entry (each builds its policy: ``entry.make``).
         rules: episode rules.
-        camera: the depth camera; humans_cfg: ``humans`` as a plain dict.
-        settings: plain-dict config sections for the policies (see :class:`PolicyContext`).
+        camera: the depth camera; humans: the bodies.
+        planner: the global path settings of the scene contexts.
         social_radii_m, social_costs: social score circles.
         video_episodes: indices of the episodes recorded as videos; video_every: steps per frame.
     """
@@ -84,8 +77,8 @@ class EvalSpec:
     policies: dict[str, PolicyEntry]
     rules: EpisodeRules
     camera: CameraSpec
-    humans_cfg: dict[str, Any]
-    settings: dict[str, dict[str, Any]]
+    humans: HumansConfig
+    planner: PlannerConfig
     social_radii_m: tuple[float, ...]
     social_costs: tuple[float, ...]
     video_episodes: frozenset[int] = frozenset()
@@ -98,13 +91,6 @@ class Task:
 
     policy: str
     episode: int
-
-
-class _Namespace:
-    """Attribute access over a plain dict (World reads ``humans_cfg.height_m``)."""
-
-    def __init__(self, values: dict[str, Any]) -> None:
-        self.__dict__.update(values)
 
 
 @dataclass
@@ -120,24 +106,25 @@ class SceneRuntime:
     world: World | None = None
 
     def __post_init__(self) -> None:
-        radius = float(self.spec.humans_cfg["body_radius_m"])
+        radius = self.spec.humans.body_radius_m
         self.replay = CrowdReplay(self.scene.population)
         self.context = PolicyContext(
             self.scene.name, self.scene.obstacles, self.scene.bounds_m, radius, self.spec.rules.max_speed_mps,
-            self.spec.settings,
+            self.spec.planner, self.spec.camera,
         )
         self.contact = ObstacleContact(self.scene.obstacles, radius)
 
     def policy(self, label: str) -> Policy:
         if label not in self.policies:
             entry = self.spec.policies[label]
-            self.policies[label] = make_policy(entry.kind, entry.label, self.context, entry.checkpoint)
+            extra = {} if entry.checkpoint is None else {"checkpoint": entry.checkpoint}
+            self.policies[label] = entry.make(label=entry.label, context=self.context, **extra)
         return self.policies[label]
 
     def get_world(self) -> World:
         if self.world is None:
             self.world = World(
-                camera=self.spec.camera, humans_cfg=_Namespace(self.spec.humans_cfg),
+                camera=self.spec.camera, humans_cfg=self.spec.humans,
                 map_urdfs=(self.scene.map_urdf,), ground_urdf=self.scene.ground_urdf,
                 max_humans=self.scene.max_humans,
             )
@@ -166,8 +153,8 @@ class EvalWorker:
         video = self.spec.video_every if episode.index in self.spec.video_episodes else 0
         world = runtime.get_world() if (policy.needs_depth or video) else None
         measures = standard_measures(
-            runtime.context.body_radius_m, self.spec.rules, runtime.contact,
-            self.spec.social_radii_m, self.spec.social_costs,
+            runtime.context.body_radius_m, self.spec.rules, self.spec.social_radii_m, self.spec.social_costs,
+            runtime.contact,
         )
         return run_episode(episode, policy, runtime.replay, self.spec.rules, measures, world, video)
 
@@ -231,10 +218,10 @@ def run_tasks(spec: EvalSpec, tasks: Sequence[Task], workers: int) -> Iterator[E
                 future.cancel()
 
 
-def _guarded(spec: EvalSpec, task: Task, call: Any) -> EpisodeRecord:
+def _guarded(spec: EvalSpec, task: Task, call: Callable[[], EpisodeRecord]) -> EpisodeRecord:
     try:
         return call()
     except FactoryError as exc:
         raise EvaluationFailed(f"{_describe(spec, task)} failed: {exc}") from exc
-    except Exception as exc:  # noqa: BLE001 - name the task, keep the cause
+    except Exception as exc:
         raise EvaluationFailed(f"{_describe(spec, task)} failed: {type(exc).__name__}: {exc}") from exc

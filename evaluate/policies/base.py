@@ -1,57 +1,45 @@
 """The one policy interface (``act(observation) -> velocity``) and what a policy may know.
 
 Every policy is built once per scene and worker from a :class:`PolicyContext` (the scene's static
-obstacles and settings), is reset at the start of each episode with the :class:`EpisodeSpec`, and
-is asked for a velocity at every control step with an :class:`Observation`. Policies that need
-the depth view say so (``needs_depth``); the loop renders it only for them.
+obstacles, planner and camera) and its own typed settings (see :mod:`.registry`), is reset at the
+start of each episode with the :class:`EpisodeSpec`, and is asked for a velocity at every control
+step with an :class:`Observation`. Policies that need the depth view say so (``needs_depth``); the
+loop renders it only for them.
 """
 
 from __future__ import annotations
 
 import logging
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from omegaconf import MISSING
 
 from crowd.orca import preferred_velocities
 from crowd.planner import GridPlanner, PathFollower, PlanningError
-
-if TYPE_CHECKING:
-    from evaluate.episodes import EpisodeSpec
+from evaluate.types import EpisodeSpec, Observation
+from factory.render.camera import CameraSpec
 
 log = logging.getLogger(__name__)
 
 
-@dataclass(frozen=True)
-class Observation:
-    """What the agent knows at one control step.
+@dataclass
+class PlannerConfig:
+    """``planner``: the scene's global grid path that ORCA and SFM follow (values: ``conf/evaluate.yaml``).
 
     Attributes:
-        step: control step k; t_s: time since the start, seconds; dt_s: step length, seconds.
-        position_m: (2,) agent position, metres; velocity_mps: (2,) its current velocity, m/s.
-        heading_rad: facing direction (the camera's), counter-clockwise from +x.
-        goal_m: (2,) goal position, metres.
-        others_xy_m: (M, 2) positions of the pedestrians present, metres (full knowledge).
-        others_velocity_mps: (M, 2) their velocities, m/s.
-        others_group: (M,) their group ids (-1 = alone); group_id: the agent's own group.
-        depth_m: (H, W) float32 planar depth from the agent's eyes, metres (depth policies only).
+        enabled: false = head straight for the goal.
+        clearance_m: distance the path keeps from obstacles, metres.
+        resolution_m: grid cell, metres.
+        waypoint_reach_m: head for the next waypoint within this distance of the current one, metres.
     """
 
-    step: int
-    t_s: float
-    dt_s: float
-    position_m: np.ndarray
-    velocity_mps: np.ndarray
-    heading_rad: float
-    goal_m: np.ndarray
-    others_xy_m: np.ndarray
-    others_velocity_mps: np.ndarray
-    others_group: np.ndarray
-    group_id: int
-    depth_m: np.ndarray | None = None
+    enabled: bool = MISSING
+    clearance_m: float = MISSING
+    resolution_m: float = MISSING
+    waypoint_reach_m: float = MISSING
 
 
 @dataclass
@@ -64,8 +52,8 @@ class PolicyContext:
         bounds_m: (xmin, xmax, ymin, ymax) of the scene, metres.
         body_radius_m: radius of every body, metres.
         max_speed_mps: the speed cap, m/s.
-        settings: plain-dict config sections: ``planner``, ``orca``, ``sfm``, ``deepsocnav``,
-            ``camera``.
+        planner_cfg: the global path's settings (one grid per scene, shared by the policies).
+        camera: the depth camera (what depth policies see).
     """
 
     scene: str
@@ -73,18 +61,16 @@ class PolicyContext:
     bounds_m: tuple[float, float, float, float]
     body_radius_m: float
     max_speed_mps: float
-    settings: dict[str, dict[str, Any]] = field(default_factory=dict)
+    planner_cfg: PlannerConfig
+    camera: CameraSpec
 
     @cached_property
     def planner(self) -> GridPlanner | None:
         """The scene's grid planner (built on first use), or None when planning is disabled."""
-        cfg = self.settings.get("planner", {})
-        if not cfg.get("enabled", True):
+        cfg = self.planner_cfg
+        if not cfg.enabled:
             return None
-        return GridPlanner(
-            self.obstacles, self.bounds_m, clearance_m=float(cfg.get("clearance_m", 0.3)),
-            resolution_m=float(cfg.get("resolution_m", 0.1)),
-        )
+        return GridPlanner(self.obstacles, self.bounds_m, clearance_m=cfg.clearance_m, resolution_m=cfg.resolution_m)
 
     def plan(self, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
         """(K, 2) waypoints from start to goal; the straight segment when there is no plan."""
@@ -127,13 +113,13 @@ class PathTracker:
     """Heads for the next waypoint of a global path (ORCA and SFM share it).
 
     Args:
-        context: the scene (its planner).
-        reach_m: an intermediate waypoint counts as reached within this distance.
+        context: the scene (its planner; an intermediate waypoint counts as reached within
+            ``planner_cfg.waypoint_reach_m``).
     """
 
-    def __init__(self, context: PolicyContext, reach_m: float) -> None:
+    def __init__(self, context: PolicyContext) -> None:
         self.context = context
-        self.reach_m = reach_m
+        self.reach_m = context.planner_cfg.waypoint_reach_m
         self._follower: PathFollower | None = None
         self._index = 1
 

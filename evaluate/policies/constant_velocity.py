@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from crowd.orca import preferred_velocities
-from evaluate.policies.base import Observation, Policy
+from evaluate.policies.base import Policy
+from evaluate.types import Observation
 
 
 class ConstantVelocityPolicy(Policy):

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from evaluate.policies.base import Observation, Policy
+from evaluate.policies.base import Policy
+from evaluate.types import Observation
 
 
 class GroundTruthPolicy(Policy):

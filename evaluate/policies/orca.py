@@ -4,41 +4,62 @@ The agent is ORCA's only reactive agent; the replayed pedestrians are non-reacti
 (positions and velocities from the replay), so the agent takes the whole avoidance on itself. It
 heads for the next waypoint of a global grid path (``planner``) at the preferred speed; the
 static obstacles (map polygons and authored footprints) are ORCA obstacles.
+
+Settings (``policies.orca``, ``conf/policies/orca.yaml``): ``params`` are
+:class:`crowd.orca.OrcaParams` (its defaults; the YAML wires the radius and speed cap), plus the
+radius margin and the noise seed below.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field, replace
+
 import numpy as np
+from omegaconf import MISSING
 
 from crowd.obstacles import ObstacleSegments
 from crowd.orca import OrcaParams, OrcaSimulator
-from evaluate.episodes import EpisodeSpec
-from evaluate.policies.base import Observation, PathTracker, Policy, PolicyContext
+from evaluate.policies.base import PathTracker, Policy, PolicyContext
+from evaluate.policies.registry import PolicyConfig, params_schema, register_policy_schema
+from evaluate.types import EpisodeSpec, Observation
+
+OrcaParamsNode = params_schema(OrcaParams)
+
+
+@register_policy_schema("orca")
+@dataclass
+class OrcaPolicyConfig(PolicyConfig):
+    """``policies.orca``.
+
+    Attributes:
+        params: ORCA's parameters (:class:`crowd.orca.OrcaParams` fields and defaults).
+        radius_margin_m: added to ``params.radius_m`` for every agent, metres.
+        seed: seed of ORCA's symmetry noise (plus the episode index).
+    """
+
+    params: OrcaParamsNode = field(default_factory=OrcaParamsNode)
+    radius_margin_m: float = MISSING
+    seed: int = MISSING
 
 
 class OrcaPolicy(Policy):
-    """ORCA among the replayed crowd (``orca`` config section).
+    """ORCA among the replayed crowd.
 
-    Every agent's ORCA radius is ``humans.body_radius_m + orca.radius_margin_m``.
+    Args:
+        label, context: see :class:`~evaluate.policies.base.Policy`.
+        params: ORCA's parameters; every agent's ORCA radius is ``params.radius_m + radius_margin_m``.
+        radius_margin_m: extra planning radius, metres.
+        seed: noise seed; episode ``i`` uses ``seed + i``.
     """
 
-    def __init__(self, label: str, context: PolicyContext) -> None:
+    def __init__(self, label: str, context: PolicyContext, params: OrcaParams, radius_margin_m: float,
+                 seed: int) -> None:
         super().__init__(label, context)
-        cfg = context.settings.get("orca", {})
-        params = OrcaParams(
-            neighbor_dist_m=float(cfg.get("neighbor_dist_m", 10.0)),
-            max_neighbors=int(cfg.get("max_neighbors", 10)),
-            time_horizon_s=float(cfg.get("time_horizon_s", 3.0)),
-            time_horizon_obst_s=float(cfg.get("time_horizon_obst_s", 2.0)),
-            radius_m=context.body_radius_m + float(cfg.get("radius_margin_m", 0.0)),
-            max_speed_mps=context.max_speed_mps,
-        )
-        self._seed = int(cfg.get("seed", 0))
-        self._params = params
+        self._seed = seed
+        self._params = replace(params, radius_m=params.radius_m + radius_margin_m)
         self._segments = ObstacleSegments.from_polygons(context.obstacles)
-        self._sim = OrcaSimulator(params, self._segments, seed=self._seed)
-        reach = float(context.settings.get("planner", {}).get("waypoint_reach_m", 0.5))
-        self.path = PathTracker(context, reach)
+        self._sim = OrcaSimulator(self._params, self._segments, seed=self._seed)
+        self.path = PathTracker(context)
 
     def reset(self, episode: EpisodeSpec) -> None:
         super().reset(episode)

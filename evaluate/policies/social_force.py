@@ -2,29 +2,47 @@
 
 The agent is the model's only reactive agent; replayed pedestrians push it (they do not react).
 It relaxes towards the preferred velocity to the next waypoint of the global grid path and feels
-only the pedestrians and obstacle points within its field of view and range (``sfm.fov_deg``,
-``sfm.view_range_m``: the paper's 135 deg, 7 m). Parameter values and sources:
-:mod:`crowd.social_force`.
+only the pedestrians and obstacle points within its field of view and range
+(``params.fov_deg``, ``params.view_range_m``: the YAML sets the camera's, ``camera.hfov_deg`` and
+``camera.max_range_m``, the paper's 135 deg and 7 m). Settings (``policies.sfm``,
+``conf/policies/sfm.yaml``): ``params`` are :class:`crowd.social_force.SocialForceParams` (values
+and sources in its docstring).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from crowd.social_force import SocialForceModel, SocialForceParams
-from evaluate.episodes import EpisodeSpec
-from evaluate.policies.base import Observation, PathTracker, Policy, PolicyContext
+from evaluate.policies.base import PathTracker, Policy, PolicyContext
+from evaluate.policies.registry import PolicyConfig, params_schema, register_policy_schema
+from evaluate.types import EpisodeSpec, Observation
+
+SocialForceParamsNode = params_schema(SocialForceParams)
+
+
+@register_policy_schema("sfm")
+@dataclass
+class SfmPolicyConfig(PolicyConfig):
+    """``policies.sfm``: ``params`` are :class:`crowd.social_force.SocialForceParams` (fields and defaults)."""
+
+    params: SocialForceParamsNode = field(default_factory=SocialForceParamsNode)
 
 
 class SocialForcePolicy(Policy):
-    """SFM among the replayed crowd (``sfm`` config section)."""
+    """SFM among the replayed crowd.
 
-    def __init__(self, label: str, context: PolicyContext) -> None:
+    Args:
+        label, context: see :class:`~evaluate.policies.base.Policy`.
+        params: the model's parameters.
+    """
+
+    def __init__(self, label: str, context: PolicyContext, params: SocialForceParams) -> None:
         super().__init__(label, context)
-        params = SocialForceParams(**{k: float(v) for k, v in context.settings.get("sfm", {}).items()})
         self._model = SocialForceModel(params, context.obstacles)
-        reach = float(context.settings.get("planner", {}).get("waypoint_reach_m", 0.5))
-        self.path = PathTracker(context, reach)
+        self.path = PathTracker(context)
 
     def reset(self, episode: EpisodeSpec) -> None:
         super().reset(episode)

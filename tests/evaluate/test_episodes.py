@@ -1,48 +1,53 @@
-"""Episodes on the real BIWI data: the factory's split, the ground-truth replay, the loop's rules."""
+"""Episodes on the real BIWI data of factory datasets: the factory's split, the ground-truth replay, the loop's rules."""
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pybullet as pb
 import pytest
 
 from common.paths import cache_dir
-from evaluate.episodes import AGENT_KEY, CrowdReplay, EpisodeRules, end_reason, gt_end_step, run_episode
+from evaluate.datasets import open_datasets
+from evaluate.episodes import AGENT_KEY, run_episode
 from evaluate.evaluation import prepare_scenes
-from evaluate.metrics import step_social_cost
-from evaluate.policies import PolicyContext, make_policy
-from evaluate.policies.base import Observation, Policy
+from evaluate.metrics import ObstacleContact, standard_measures, step_social_cost
+from evaluate.policies import Policy
+from evaluate.replay import CrowdReplay
+from evaluate.types import Observation
 from factory.config import HumansConfig
 from factory.render.camera import CameraSpec
 from factory.render.world import World
-from factory.scene.load import load_scene
 from factory.scene.map_urdf import ground_plane_urdf
 from factory.sources.population import split_of
 from factory.sources.tracks import resample
-from tests.evaluate.conftest import episodes_of, posed, straight_track
+from tests.evaluate.conftest import episodes_of, make_policy, posed, straight_track, tiny_context
+
+RADII, COSTS = (0.5, 0.75, 1.0), (1.0, 0.5, 0.1)  # the paper's circles (the config's defaults)
 
 
 @pytest.fixture(scope="module")
-def biwi(data_root):
-    from tests.evaluate.conftest import compose_evaluate
+def biwi(datasets_root, data_root):
+    from tests.evaluate.conftest import TINY_CAMERA, compose_evaluate
 
-    cfg = compose_evaluate(["episodes.max_episodes=4"])
-    scenes, _, episodes, skipped = prepare_scenes(cfg, data_root)
-    return cfg, scenes, episodes, skipped
+    cfg = compose_evaluate([*TINY_CAMERA, "episodes.max_episodes=4"], datasets_root)
+    datasets = open_datasets(cfg, data_root)
+    scenes, _, episodes, skipped = prepare_scenes(cfg, datasets, data_root)
+    return cfg, datasets, scenes, episodes, skipped
 
 
-def test_episodes_are_the_factorys_test_split(biwi, data_root) -> None:
-    cfg, scenes, episodes, _ = biwi
+def test_episodes_are_the_factorys_test_split(biwi, datasets_root, data_root) -> None:
+    _, datasets, scenes, episodes, _ = biwi
     assert [e.scene for e in episodes] == ["hotel"] * 4 + ["eth"] * 4
     for e in episodes:
         assert split_of(e.scene, "real", e.ped_id, 0, 0.1) == "test"
         assert np.hypot(*(e.goal_m - e.gt_positions_m[0])) >= 1.5
         assert e.max_steps == math.floor((2 * e.gt_duration_s + 5.0) * 10 + 1e-9)
-    from tests.evaluate.conftest import compose_evaluate
+    from tests.evaluate.conftest import TINY_CAMERA, compose_evaluate
 
-    _, _, everyone, skipped = prepare_scenes(compose_evaluate([]), data_root)
+    _, _, everyone, skipped = prepare_scenes(compose_evaluate(TINY_CAMERA, datasets_root), datasets, data_root)
     tests = sum(p.split == "test" for s in scenes.values() for p in s.population)
     assert len(everyone) + skipped["near_goal"] == tests == 81  # hotel 43 + eth 38 test pedestrians
     assert len({(e.scene, e.ped_id) for e in everyone}) == len(everyone)
@@ -55,25 +60,23 @@ def direct_social_score(scene_tracks, episode, steps: int) -> float:
     for k in range(steps):
         frame = episode.first_frame + k
         others = [g.positions_m[frame - g.frames[0]] for g in grid if g.frames[0] <= frame <= g.frames[-1]]
-        costs.append(step_social_cost(episode.gt_positions_m[k], np.array(others).reshape(-1, 2)))
+        costs.append(step_social_cost(episode.gt_positions_m[k], np.array(others).reshape(-1, 2), RADII, COSTS))
     return float(np.mean(costs))
 
 
 @pytest.mark.parametrize("end_on_success", [False, True])
-def test_ground_truth_policy_on_real_episodes(biwi, data_root, scene_cfg, end_on_success: bool) -> None:
-    cfg, scenes, episodes, _ = biwi
-    from evaluate.metrics import ObstacleContact, standard_measures
-
-    rules = EpisodeRules(end_on_success=end_on_success)
-    tracks = {name: load_scene(scene_cfg(name), data_root).tracks.tracks for name in scenes}
+def test_ground_truth_policy_on_real_episodes(biwi, rules, end_on_success: bool) -> None:
+    _, datasets, scenes, episodes, _ = biwi
+    rules = replace(rules, end_on_success=end_on_success)
+    tracks = {d.name: d.scene.tracks.tracks for d in datasets}
     for name, scene in scenes.items():
-        context = PolicyContext(name, scene.obstacles, scene.bounds_m, 0.2, 2.0, {})
-        replay, policy = CrowdReplay(scene.population), make_policy("gt", "gt", context)
+        context = tiny_context(bounds_m=scene.bounds_m, obstacles=scene.obstacles)
+        replay, policy = CrowdReplay(scene.population), make_policy("gt", context)
         for episode in (e for e in episodes if e.scene == name):
-            measures = standard_measures(0.2, rules, ObstacleContact(scene.obstacles, 0.2))
+            measures = standard_measures(0.2, rules, RADII, COSTS, ObstacleContact(scene.obstacles, 0.2))
             record = run_episode(episode, policy, replay, rules, measures)
             steps = len(record.positions_m)
-            assert steps == gt_end_step(episode, rules) + 1
+            assert steps == rules.gt_end_step(episode) + 1
             assert record.metrics["ade_m"] < 1e-9 and record.metrics["success"] == 1.0
             assert record.metrics["path_length_ratio"] == pytest.approx(1.0)
             assert record.metrics["social_score"] == pytest.approx(direct_social_score(tracks[name], episode, steps))
@@ -82,16 +85,15 @@ def test_ground_truth_policy_on_real_episodes(biwi, data_root, scene_cfg, end_on
     assert any(e.group_id >= 0 for e in episodes), "the slice includes group walkers"
 
 
-def test_end_rules() -> None:
+def test_end_rules(rules) -> None:
     episode = episodes_of([posed(straight_track(1, (0, 0), (4, 0), 1.0))])[0]
-    rules = EpisodeRules()
     goal = episode.goal_m
-    assert end_reason(episode, rules, 3, goal + [2.0, 0]) is None
-    assert end_reason(episode, rules, 3, goal + [0.09, 0]) == "arrived"
-    assert end_reason(episode, rules, 3, goal + [0.5, 0], goal + [0.4, 0]) == "passed"
-    assert end_reason(episode, rules, 3, goal + [0.4, 0], goal + [0.5, 0]) is None
-    assert end_reason(episode, EpisodeRules(end_on_success=True), 3, goal + [1.4, 0]) == "success"
-    assert end_reason(episode, rules, episode.max_steps, goal + [2.0, 0]) == "timeout"
+    assert rules.end_reason(episode, 3, goal + [2.0, 0]) is None
+    assert rules.end_reason(episode, 3, goal + [0.09, 0]) == "arrived"
+    assert rules.end_reason(episode, 3, goal + [0.5, 0], goal + [0.4, 0]) == "passed"
+    assert rules.end_reason(episode, 3, goal + [0.4, 0], goal + [0.5, 0]) is None
+    assert replace(rules, end_on_success=True).end_reason(episode, 3, goal + [1.4, 0]) == "success"
+    assert rules.end_reason(episode, episode.max_steps, goal + [2.0, 0]) == "timeout"
     assert episode.max_steps == 2 * 40 + 50
 
 
@@ -100,7 +102,7 @@ class LookStraight(Policy):
 
     needs_depth = True
 
-    def __init__(self, context: PolicyContext) -> None:
+    def __init__(self, context) -> None:
         super().__init__("look", context)
         self.frames: list[np.ndarray] = []
 
@@ -109,7 +111,7 @@ class LookStraight(Policy):
         return np.array([1.0, 0.0])
 
 
-def test_agent_body_is_in_the_world_hidden_from_its_own_eyes(tmp_path) -> None:
+def test_agent_body_is_in_the_world_hidden_from_its_own_eyes(rules) -> None:
     # The evaluated pedestrian walks +x; a replayed one stands 3 m ahead, facing it.
     me = posed(straight_track(1, (0, 0), (4, 0), 1.0))
     other = posed(straight_track(2, (3.0, 0.0), (3.0, 0.05), 0.01), split="train")
@@ -117,8 +119,8 @@ def test_agent_body_is_in_the_world_hidden_from_its_own_eyes(tmp_path) -> None:
     camera = CameraSpec(width_px=64, height_px=48)
     ground = ground_plane_urdf((-10.0, 10.0, -10.0, 10.0), cache_dir())
     with World(camera, HumansConfig(), ground_urdf=ground, max_humans=3) as world:
-        policy = LookStraight(PolicyContext("tiny", (), (-10, 10, -10, 10), 0.2, 2.0, {}))
-        record = run_episode(episode, policy, CrowdReplay([me, other]), EpisodeRules(), {}, world, video_every=5)
+        policy = LookStraight(tiny_context())
+        record = run_episode(episode, policy, CrowdReplay([me, other]), rules, {}, world, video_every=5)
         first = policy.frames[0]
         # Nothing but the ground and the pedestrian 3 m ahead: the agent's own body never shows.
         above_ground = first < camera.ground_depth_m() - 1e-3

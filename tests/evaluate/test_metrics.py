@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from evaluate.episodes import CrowdFrame, EpisodeRules, StepState
 from evaluate.metrics import (
     Collisions,
     DisplacementError,
@@ -27,7 +27,10 @@ from evaluate.metrics import (
     step_social_cost,
     time_to_goal,
 )
+from evaluate.types import CrowdFrame, StepState
 from tests.evaluate.conftest import episodes_of, posed, straight_track
+
+RADII, COSTS = (0.5, 0.75, 1.0), (1.0, 0.5, 0.1)  # the paper's personal circles and their costs
 
 
 def crowd(positions, keys=None, groups=None) -> CrowdFrame:
@@ -50,21 +53,20 @@ def feed(measure, episode, agent_xy, crowds):
 @pytest.fixture
 def episode():
     # Pedestrian 1 walks (0, 0) -> (4, 0) at 1 m/s: 41 samples, group 7.
-    from dataclasses import replace
-
     track = replace(straight_track(1, (0, 0), (4, 0), 1.0), group_id=7)
     return episodes_of([posed(track)])[0]
 
 
 def test_social_costs_take_the_innermost_circle() -> None:
     d = [0.0, 0.3, 0.49, 0.5, 0.6, 0.74, 0.75, 0.9, 0.99, 1.0, 2.0]
-    assert social_costs(d).tolist() == [1, 1, 1, 0.5, 0.5, 0.5, 0.1, 0.1, 0.1, 0, 0]
+    assert social_costs(d, RADII, COSTS).tolist() == [1, 1, 1, 0.5, 0.5, 0.5, 0.1, 0.1, 0.1, 0, 0]
 
 
 def test_step_cost_sums_over_pedestrians_present() -> None:
     others = [(0.3, 0.0), (0.0, 0.6), (-0.9, 0.0), (0.0, -3.0)]
-    assert step_social_cost((0, 0), others) == pytest.approx(1.0 + 0.5 + 0.1)
-    assert step_social_cost((0, 0), np.zeros((0, 2))) == 0.0
+    assert step_social_cost((0, 0), others, RADII, COSTS) == pytest.approx(1.0 + 0.5 + 0.1)
+    assert step_social_cost((0, 0), np.zeros((0, 2)), RADII, COSTS) == 0.0
+    assert step_social_cost((0, 0), others, (0.4, 0.7), (2.0, 1.0)) == pytest.approx(2.0 + 1.0)
     assert episode_social_score([1.6, 0.0, 0.2, 0.2]) == pytest.approx(0.5)
 
 
@@ -72,8 +74,9 @@ def test_social_score_measure_and_its_group_variant(episode) -> None:
     # Step 0: a group mate at 0.3 m (1) and a stranger at 0.8 m (0.1); step 1: nobody; step 2: stranger at 0.6 m.
     agent = [(0, 0), (0.1, 0), (0.2, 0)]
     crowds = [crowd([(0.3, 0), (0, 0.8)], groups=[7, -1]), crowd([]), crowd([(0.2, 0.6)], groups=[-1])]
-    assert feed(SocialScore(), episode, agent, crowds) == {"social_score": pytest.approx((1.1 + 0 + 0.5) / 3)}
-    assert feed(SocialScore(True), episode, agent, crowds) == {"social_score_nogroup": pytest.approx((0.1 + 0.5) / 3)}
+    assert feed(SocialScore(RADII, COSTS), episode, agent, crowds) == {"social_score": pytest.approx((1.1 + 0 + 0.5) / 3)}
+    assert feed(SocialScore(RADII, COSTS, ignore_group_mates=True), episode, agent, crowds) == {
+        "social_score_nogroup": pytest.approx((0.1 + 0.5) / 3)}
 
 
 def test_contact_events_count_runs_per_key() -> None:
@@ -111,7 +114,7 @@ def test_path_lengths_time_and_distances() -> None:
     assert nearest_distance((0, 0), np.zeros((0, 2))) == math.inf
 
 
-def test_goal_ade_path_and_distance_measures(episode) -> None:
+def test_goal_ade_path_and_distance_measures(episode, rules) -> None:
     # The agent walks the GT line 0.3 m to the side and stops 0.5 m short of the goal (4, 0).
     agent = [(0.1 * k, 0.3) for k in range(36)]
     crowds = [crowd([(0.1 * k, 1.3)]) for k in range(36)]
@@ -127,9 +130,9 @@ def test_goal_ade_path_and_distance_measures(episode) -> None:
     assert whole == {"path_length_m": pytest.approx(3.5), "path_length_ratio": pytest.approx(3.5 / 4.0)}
     # With the rules, the reference is the GT up to where it would itself end: within 0.1 m of the
     # goal at x = 3.9 (arrival), or entering the 1.5 m circle at x = 2.5 (end_on_success).
-    assert feed(PathLength(EpisodeRules(arrival_radius_m=0.15)), episode, agent, crowds)["path_length_ratio"] == \
-        pytest.approx(3.5 / 3.9)
-    ended = feed(PathLength(EpisodeRules(end_on_success=True)), episode, agent, crowds)
+    arrival = replace(rules, arrival_radius_m=0.15)
+    assert feed(PathLength(arrival), episode, agent, crowds)["path_length_ratio"] == pytest.approx(3.5 / 3.9)
+    ended = feed(PathLength(replace(rules, end_on_success=True)), episode, agent, crowds)
     assert ended["path_length_ratio"] == pytest.approx(3.5 / 2.5)  # the GT enters the 1.5 m circle at x = 2.5
 
 
