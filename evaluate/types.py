@@ -1,8 +1,8 @@
 """The evaluator's records: what crosses its modules (episodes, replay, metrics, policies, workers, report).
 
-Everything here is a frozen dataclass or a plain record with no behaviour beyond reading its own
-fields, so every other evaluator module may import it and none of them needs another to name a
-type: ``episodes`` (the loop), ``metrics`` (the measures), ``policies`` (``act``) and the report
+Everything here is a record (the end rules of an episode are methods of its rules); this module
+imports no other evaluator module, so every one of them may import it and none needs another to
+name a type: ``episodes`` (the loop), ``metrics`` (the measures), ``policies`` (``act``) and the report
 modules import this one, never each other for a type.
 
 =================  ==================================================================
@@ -23,14 +23,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Final
+from typing import Any, Final
 
 import numpy as np
 
 from factory.render.world import HumanPose
-
-if TYPE_CHECKING:
-    from evaluate.policies.base import Policy
 
 _STEP_ROUNDING: Final = 1e-9  # time limit * rate within this of an integer counts as that integer
 
@@ -263,4 +260,4 @@ class PolicyEntry:
     order: int
     paper: str | None
     checkpoint: str | None = None
-    make: Callable[..., Policy] | None = None
+    make: Callable[..., Any] | None = None  # returns an evaluate.policies.base.Policy

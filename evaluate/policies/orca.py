@@ -23,7 +23,7 @@ from evaluate.policies.base import PathTracker, Policy, PolicyContext
 from evaluate.policies.registry import PolicyConfig, params_schema, register_policy_schema
 from evaluate.types import EpisodeSpec, Observation
 
-OrcaParamsNode = params_schema(OrcaParams)
+OrcaParamsNode = params_schema(OrcaParams, __name__)
 
 
 @register_policy_schema("orca")

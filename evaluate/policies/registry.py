@@ -22,6 +22,7 @@ import pkgutil
 import typing
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Final
 
 from hydra.errors import InstantiationException
@@ -69,19 +70,22 @@ def register_policy_schema(name: str) -> Callable[[type[PolicyConfig]], type[Pol
 
 def policy_schemas() -> dict[str, type[PolicyConfig]]:
     """Every registered policy schema by name (imports every module of :mod:`evaluate.policies`)."""
-    from evaluate import policies
-
-    for module in pkgutil.iter_modules(policies.__path__):
-        importlib.import_module(f"{policies.__name__}.{module.name}")
+    for module in pkgutil.iter_modules([str(Path(__file__).parent)]):
+        importlib.import_module(f"{__package__}.{module.name}")
     return dict(_SCHEMAS)
 
 
-def params_schema(cls: type) -> type:
+def params_schema(cls: type, module: str) -> type:
     """A structured-config twin of a frozen parameter dataclass (``crowd.orca.OrcaParams``...).
 
     Same fields, types and defaults — read from ``cls``, never restated — but mutable, so the YAML
     and the command line can set them (a frozen dataclass is a read-only config node), and with a
     ``_target_`` naming ``cls``, so :func:`policy_factory` builds ``cls`` itself (its checks run).
+
+    Args:
+        cls: the parameter dataclass.
+        module: the module that binds the twin to the name ``<cls name>Node`` (so a composed config
+            pickles, as Hydra's process launchers need): ``FooNode = params_schema(Foo, __name__)``.
     """
     hints = typing.get_type_hints(cls)
     fields: list[tuple[str, Any, Any]] = [("_target_", str, dataclasses.field(default=f"{cls.__module__}.{cls.__qualname__}"))]
@@ -89,7 +93,9 @@ def params_schema(cls: type) -> type:
         default = (dataclasses.field(default=f.default) if f.default is not dataclasses.MISSING
                    else dataclasses.field(default_factory=f.default_factory))
         fields.append((f.name, hints[f.name], default))
-    return dataclasses.make_dataclass(f"{cls.__name__}Node", fields)
+    node = dataclasses.make_dataclass(f"{cls.__name__}Node", fields)
+    node.__module__ = module
+    return node
 
 
 def policy_factory(name: str, node: DictConfig) -> Callable[..., Any]:

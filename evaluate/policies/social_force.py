@@ -20,7 +20,7 @@ from evaluate.policies.base import PathTracker, Policy, PolicyContext
 from evaluate.policies.registry import PolicyConfig, params_schema, register_policy_schema
 from evaluate.types import EpisodeSpec, Observation
 
-SocialForceParamsNode = params_schema(SocialForceParams)
+SocialForceParamsNode = params_schema(SocialForceParams, __name__)
 
 
 @register_policy_schema("sfm")

@@ -46,6 +46,7 @@ def test_the_population_and_split_are_the_datasets(evaluate_cfg, datasets_root, 
 
 @pytest.mark.parametrize("override, key", [("camera.width_px=32", "camera.width_px"),
                                            ("camera.hfov_deg=90", "camera.hfov_deg"),
+                                           ("humans.body_radius_m=0.25", "humans.body_radius_m"),
                                            ("episodes.rate_hz=5", "episodes.rate_hz")])
 def test_a_dataset_made_otherwise_is_refused(evaluate_cfg, tmp_path, override, key) -> None:
     with pytest.raises(ConfigError, match=rf"'{key}': .*hotel-real was made with .*this evaluation has"):

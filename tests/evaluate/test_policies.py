@@ -82,3 +82,14 @@ def test_policy_settings_reach_the_policy_typed_from_one_place() -> None:
     changed = make_policy("orca", context, "policies.orca.params.time_horizon_s=5", "policies.orca.radius_margin_m=0")
     assert changed._params == replace(OrcaParams(), time_horizon_s=5.0, radius_m=0.2, max_speed_mps=2.0)
     assert context.planner_cfg.clearance_m == 0.3 and orca.path.reach_m == 0.5
+
+
+def test_the_composed_config_pickles_for_process_launchers() -> None:
+    """Hydra's joblib / submitit launchers pickle the config: the parameter twins must pickle by name."""
+    import pickle
+
+    from tests.evaluate.conftest import compose_evaluate
+
+    cfg = compose_evaluate(["policies.sfm.params.agent_range_m=0.8"])
+    again = pickle.loads(pickle.dumps(cfg))
+    assert again == cfg and again.policies.sfm.params.agent_range_m == 0.8
