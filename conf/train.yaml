@@ -15,8 +15,9 @@ seed: 0               # same for every experiment of a sweep, so ablations diffe
 device: auto          # auto (CUDA if available) | cpu | cuda | cuda:N
 amp: auto             # mixed precision: auto = on for CUDA only
 threads: null         # torch threads per process; null = usable cores / processes on this node
-resume: null          # null | auto (this run dir's checkpoints/last.pt, if any) | checkpoint path
-stop_after_epochs: null  # end this invocation after N epochs (e.g. a cluster time slice), then resume=auto
+resume: null          # null/auto: a run dir holding this config's run resumes it | PATH: start a fresh run dir from it
+overwrite: false      # true: replace the training run in this run dir (another config is refused otherwise)
+stop_after_epochs: null  # end this invocation after N epochs (e.g. a cluster time slice); the same command continues
 log_every: 20         # optimiser steps between TensorBoard step scalars
 progress: true
 out_dir: null         # null = Hydra's run / sweep job dir
@@ -58,5 +59,5 @@ hydra:
     config:
       override_dirname:
         # Where data and outputs live and how a run executes do not name its directory.
-        exclude_keys: [seed, resume, stop_after_epochs, device, amp, threads, progress, out_dir, log_every, data.root,
+        exclude_keys: [seed, resume, overwrite, stop_after_epochs, device, amp, threads, progress, out_dir, log_every, data.root,
                        data.workers, stages.pretrain.datasets, stages.finetune.datasets]

@@ -137,7 +137,7 @@ def _expand_checkpoint_dir(path: str) -> list[str]:
     if not root.is_dir():
         return [path]
     from train.checkpoint import POLICY_NAME  # torch: only when a directory is given
-    from train.setup import CHECKPOINT_DIR
+    from train.run_dir import CHECKPOINT_DIR
 
     own = root / CHECKPOINT_DIR / POLICY_NAME
     found = [own] if own.is_file() else sorted(root.glob(f"*/{CHECKPOINT_DIR}/{POLICY_NAME}"))

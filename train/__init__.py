@@ -6,7 +6,7 @@ Running it::
     python -m train.run -m experiment=full,noAux,T1,halfPreTrain,noPreTrain
     python -m train.run preset=paper                               # 320x240, 15 + 10 epochs (GPU)
     python -m train.run data.root=/tmp 'stages.finetune.datasets=[hotel_full]'
-    python -m train.run hydra.run.dir=outputs/train/X resume=auto  # continue an interrupted run
+    python -m train.run hydra.run.dir=outputs/train/X              # the same command again continues it
     torchrun --standalone --nproc_per_node=2 -m train.run hydra.run.dir=outputs/train/ddp
 
 A run directory holds ``config.yaml`` (resolved), ``checkpoints/{last,pretrain,policy}.pt``,

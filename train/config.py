@@ -117,7 +117,8 @@ class TrainConfig:
     device: str = "auto"  # auto | cpu | cuda | cuda:N
     amp: str = "auto"  # auto (on for CUDA) | on | off
     threads: Optional[int] = None  # torch intra-op threads per process; None = usable cores / local ranks
-    resume: Optional[str] = None  # None | auto (this run dir's last.pt) | path to a checkpoint
+    resume: Optional[str] = None  # None/auto: resume this run dir's run of the same config | a checkpoint path
+    overwrite: bool = False  # replace the training run in the run dir (a different config is refused otherwise)
     stop_after_epochs: Optional[int] = None  # end this invocation after N epochs (time-sliced jobs; resume later)
     log_every: int = 20  # optimiser steps between TensorBoard step scalars
     progress: bool = True

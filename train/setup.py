@@ -15,10 +15,10 @@ from train.checkpoint import LAST_NAME, POLICY_NAME, PRETRAIN_NAME, Checkpoint, 
 from train.index import TRAIN_SPLIT, StageData, native_camera, stage_data
 from train.inputs import PositionNormaliser, downscale_factors
 from train.model import ModelSpec
+from train.run_dir import CHECKPOINT_DIR, RunDirState
 
 log = logging.getLogger(__name__)
 STAGES: Final = ("pretrain", "finetune")  # run in this order
-CHECKPOINT_DIR: Final = "checkpoints"
 
 
 @dataclass(frozen=True)
@@ -114,16 +114,23 @@ def normaliser_for(run: RunData, resumed: Optional[Checkpoint]) -> PositionNorma
     return PositionNormaliser.from_points(run.boxes)
 
 
-def find_resume(cfg: DictConfig, out_dir: Path) -> Optional[Path]:
-    """The checkpoint to resume from: ``resume=auto`` -> this run dir's last.pt if any; a path -> it."""
-    if cfg.resume is None:
+def find_resume(cfg: DictConfig, out_dir: Path, state: RunDirState) -> Optional[Path]:
+    """The checkpoint to start from: this run dir's ``last.pt`` when it holds a resumable run of this
+    config (whatever ``resume`` says: null and ``auto`` mean the same); in a fresh run dir, the
+    checkpoint ``resume=PATH`` names (a file, a run dir or its checkpoints dir), else none.
+
+    Raises:
+        ConfigError: ``resume=PATH`` for a run dir that already holds its own resumable run, or no
+            checkpoint at PATH.
+    """
+    explicit = cfg.resume not in (None, "auto")
+    if state is RunDirState.RESUME:
+        if explicit:
+            raise ConfigError("resume", f"{out_dir} already holds a resumable run; drop resume={cfg.resume} to "
+                                        "continue it, or use another out_dir")
+        return out_dir / CHECKPOINT_DIR / LAST_NAME
+    if not explicit:
         return None
-    if cfg.resume == "auto":
-        path = out_dir / CHECKPOINT_DIR / LAST_NAME
-        if not path.is_file():
-            log.info("resume=auto: no %s yet, starting fresh", path)
-            return None
-        return path
     path = Path(cfg.resume).expanduser().resolve()
     if path.is_dir():
         path = path / CHECKPOINT_DIR / LAST_NAME if (path / CHECKPOINT_DIR).is_dir() else path / LAST_NAME

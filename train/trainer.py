@@ -7,7 +7,10 @@ weights (by validation loss). After each epoch rank 0 writes ``checkpoints/last.
 and, when validation improved, the stage's best (``pretrain.pt`` / ``policy.pt``), appends a row to
 ``metrics.csv`` and TensorBoard scalars; ``results.json`` summarises the run at the end.
 
-Resuming (``resume=auto`` or a checkpoint path) restarts after the last completed epoch; data
+The run directory (``out_dir`` or Hydra's run dir) follows :mod:`train.run_dir`: the same command on
+the same directory resumes after the last completed epoch (or says it is already complete), another
+config is refused with the keys that differ, ``overwrite=true`` replaces the run; ``resume=PATH``
+starts a fresh directory from another run's checkpoint. Data
 order depends only on ``(seed, epoch)``, so a resumed run sees the same windows as an
 uninterrupted one.
 """
@@ -55,12 +58,11 @@ from train.index import TrajectoryRef
 from train.loop import LossParams, Totals, train_epoch, validate
 from train.metrics_log import MetricsLog
 from train.model import DeepSocNav, count_parameters
-from train.setup import CHECKPOINT_DIR, STAGES, find_resume, index_run, load_resume, model_spec, normaliser_for
+from train.run_dir import CHECKPOINT_DIR, CONFIG_NAME, RESULTS_NAME, RunDirState, prepare_run_dir, trim_logs
+from train.setup import STAGES, find_resume, index_run, load_resume, model_spec, normaliser_for
 
 log = logging.getLogger(__name__)
 BEST_NAMES = {"pretrain": PRETRAIN_NAME, "finetune": POLICY_NAME}
-RESULTS_NAME = "results.json"
-RESOLVED_CONFIG_NAME = "config.yaml"
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,8 @@ class TrainReport:
     def summary(self) -> str:
         parts = [f"{name}: {s['status']}" + (f", best val {s['best_val']:.4f}" if s.get("best_val") is not None else "")
                  for name, s in self.stages.items()]
+        if not self.finished:
+            return f"stopped, resumable ({'; '.join(parts)}): re-run the same command to continue in {self.out_dir}"
         return f"trained -> {self.policy_path} ({'; '.join(parts)})"
 
 
@@ -90,9 +94,20 @@ def train(cfg: DictConfig, out_dir: Optional[Path] = None) -> TrainReport:
     device = select_device(cfg.device, int(os.environ.get("LOCAL_RANK", "0")))
     info = init_distributed(device)
     try:
-        return Trainer(cfg, device, info, _out_dir(cfg, out_dir, info)).run()
+        out = _out_dir(cfg, out_dir, info)
+        state = RunDirState(broadcast_object(prepare_run_dir(cfg, out).value if info.is_main else None, info))
+        if state is RunDirState.COMPLETE:
+            return _already_complete(out)
+        return Trainer(cfg, device, info, out, state).run()
     finally:
         shutdown_distributed()
+
+
+def _already_complete(out_dir: Path) -> TrainReport:
+    results = json.loads((out_dir / RESULTS_NAME).read_text())
+    report = TrainReport(out_dir, Path(results["policy"]), results["stages"], True)
+    log.info("already complete: %s (overwrite=true trains it again)", report.summary())
+    return report
 
 
 def _out_dir(cfg: DictConfig, chosen: Optional[Path], info: DistInfo) -> Path:
@@ -108,8 +123,8 @@ def _out_dir(cfg: DictConfig, chosen: Optional[Path], info: DistInfo) -> Path:
 class Trainer:
     """One run: set-up in the constructor, stages in :meth:`run`."""
 
-    def __init__(self, cfg: DictConfig, device: torch.device, info: DistInfo, out_dir: Path) -> None:
-        self.cfg, self.device, self.info, self.out_dir = cfg, device, info, out_dir
+    def __init__(self, cfg: DictConfig, device: torch.device, info: DistInfo, out_dir: Path, state: RunDirState) -> None:
+        self.cfg, self.device, self.info, self.out_dir, self.state = cfg, device, info, out_dir, state
         if not info.is_main:  # rank 0 reports for everyone; other ranks only warn
             logging.getLogger("train").setLevel(logging.WARNING)
         self.ckpt_dir = out_dir / CHECKPOINT_DIR
@@ -117,9 +132,11 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.run_data = index_run(cfg)
         self.spec = model_spec(cfg, self.run_data)
-        resumed_path = find_resume(cfg, out_dir)
+        resumed_path = find_resume(cfg, out_dir, state)
         self.resumed = load_resume(resumed_path, out_dir, self.spec, data_hash(self.run_data.manifests),
                                    copy_files=info.is_main)
+        if self.resumed is not None and info.is_main:
+            trim_logs(out_dir, self.resumed.progress)
         barrier(info)  # rank 0 may have copied best checkpoints other ranks read (shared filesystem assumed)
         self.normaliser = normaliser_for(self.run_data, self.resumed)
         self.model = DeepSocNav(self.spec).to(device)
@@ -138,9 +155,9 @@ class Trainer:
         self.metrics = MetricsLog(out_dir if info.is_main else None)
         self.results: dict[str, dict[str, Any]] = {}
         self.epochs_run = 0
-        if info.is_main:
+        if info.is_main and self.state is RunDirState.FRESH:
             out_dir.mkdir(parents=True, exist_ok=True)
-            (out_dir / RESOLVED_CONFIG_NAME).write_text(OmegaConf.to_yaml(cfg, resolve=True))
+            (out_dir / CONFIG_NAME).write_text(OmegaConf.to_yaml(cfg, resolve=True))
         log.info("DeepSocNav %s, %d parameters, input %dx%d, T=%d, device %s (%d threads), AMP %s, out %s",
                  "with depth head" if self.spec.depth_head else "without depth head", count_parameters(self.model),
                  self.spec.in_width_px, self.spec.in_height_px, self.spec.frames, device, threads, self.amp, out_dir)
@@ -193,7 +210,7 @@ class Trainer:
         rates = []
         for epoch in range(self.progress["epoch"], stage.epochs):
             if self.cfg.stop_after_epochs is not None and self.epochs_run >= self.cfg.stop_after_epochs:
-                log.info("stop_after_epochs=%d reached in %s; continue with resume=auto", self.epochs_run, name)
+                log.info("stop_after_epochs=%d reached in %s; re-run the same command to continue", self.epochs_run, name)
                 self.results[name] = {"status": f"stopped after epoch {epoch} (resumable)", "best_val": None}
                 return False
             rates.append(self._epoch(name, epoch, data.train, data.val, optimizer, scaler))
@@ -260,12 +277,19 @@ class Trainer:
                    val_t: Totals, seconds: float) -> float:
         (tl, tlv, tld), (vl, vlv, vld) = train_t.means(), val_t.means()
         rate = train_t.windows / seconds if seconds > 0 else 0.0
-        score = vl if val_t.windows else tl
-        best = self.progress["best_val"]
-        improved = best is None or not score >= best  # NaN-safe: a NaN score never counts as better
         self.progress["epoch"] = epoch + 1
-        if improved:
-            self.progress.update(best_val=float(score), best_epoch=epoch)
+        if val_t.windows:
+            best = self.progress["best_val"]
+            improved = best is None or not vl >= best  # NaN-safe: a NaN score never counts as better
+            if improved:
+                self.progress.update(best_val=float(vl), best_epoch=epoch)
+        else:  # nothing to select with: the latest weights are kept, and no "best" value is claimed
+            if epoch == 0 or self.progress["best_epoch"] < 0:
+                log.warning("%s: no validation windows (data.val_fraction=%g of %d trajectories): keeping the latest "
+                            "epoch's weights, best_val: null", name, self.cfg.data.val_fraction,
+                            len(self.run_data.stages[name].train))
+            improved = True
+            self.progress.update(best_val=None, best_epoch=epoch)
         self.metrics.epoch({
             "stage": name, "epoch": epoch, "global_step": self.progress["global_step"],
             "windows_seen": self.progress["windows_seen"],
@@ -274,7 +298,7 @@ class Trainer:
             "val_windows": val_t.windows, "train_s": round(seconds, 2), "windows_per_s": round(rate, 2)})
         log.info("%s epoch %d: train %.4f (Lv %.4f, LD %.5f), val %.4f (Lv %.4f, LD %.5f), %d windows, "
                  "%.1f windows/s%s", name, epoch, tl, tlv, tld, vl, vlv, vld, train_t.windows, rate,
-                 " *best*" if improved else "")
+                 " *best*" if improved and val_t.windows else "")
         self._save(LAST_NAME, optimizer, scaler)
         if improved:
             self._save(BEST_NAMES[name], None, None)
