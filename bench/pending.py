@@ -1,16 +1,15 @@
 """Benchmarks owned by other packages: loader windows/s, training samples/s, evaluator steps/s.
 
-The suite does not measure the trainer or the evaluator itself; a package joins it by providing
-a hook in its own ``bench`` module::
+The suite does not measure the trainer or the evaluator itself: each provides a hook in its own
+``bench`` module (``train/bench.py`` serves ``loader`` and ``train``, ``evaluate/bench.py`` serves
+``evaluate``)::
 
-    # train/bench.py or evaluate/bench.py
     def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:
         '''(metric, value, note) rows, e.g. ("loader windows/s", 812.0, "hotel_full, 80x60, 2 workers").'''
 
 Metric names start with the entry's first word (``loader``, ``training``, ``evaluator``); a hook
-serving two entries is called once per run.
-
-Until the hook exists the entry is reported as "not available yet" (and nothing fails).
+serving two entries is called once per run. A package whose module has no such hook (or cannot be
+imported: its error is logged) is reported as "not available" and nothing fails.
 """
 
 from __future__ import annotations
@@ -50,10 +49,10 @@ ENTRIES = (
 
 
 def section(entry: Pending, quick: bool) -> Section:
-    """Run the entry's hook if its package provides one; else a 'not available yet' line."""
+    """Run the entry's hook if its package provides one; else a 'not available' line."""
     hook = _find_hook(entry.module)
     if hook is None:
-        line = f"{entry.metrics}: not available yet (no `{entry.module}.{HOOK}(quick)` hook; see bench/pending.py)."
+        line = f"{entry.metrics}: not available (no importable `{entry.module}.{HOOK}(quick)`; see bench/pending.py)."
         return Section(entry.name, entry.metrics, (line,))
     key = (entry.module, quick)
     if key not in _RESULTS:  # one hook serves several entries (loader and training): run it once

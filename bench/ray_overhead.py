@@ -35,7 +35,7 @@ from factory.run.executors_ray import import_ray, run_ray
 from factory.run.pipeline import FactoryReport, run_factory
 
 log = logging.getLogger("bench.ray_overhead")
-# The issue's workload: 40 Hotel pedestrians at the paper's 320x240 (conf/camera/default.yaml).
+# The issue's workload: 40 Hotel pedestrians at the paper's 320x240 (CameraSpec's defaults).
 DEFAULT_OVERRIDES: Final = ("+scene=hotel", "select.max_pedestrians=40")
 TARGET_OVERHEAD: Final = 0.10  # issue 8: Ray's overhead should be <= 10%
 

@@ -1,6 +1,6 @@
 """``python -m bench.run``: run benchmarks and rewrite their sections of BENCHMARKS.md.
 
-    python -m bench.run                               # hotel, crowd, scaling + pending entries
+    python -m bench.run                               # every benchmark but full (synthetic, loader, train, evaluate...)
     python -m bench.run --only hotel crowd --hotel-units 12
     python -m bench.run --only full                   # full Hotel + ETH runs (minutes)
     python -m bench.run --only synthetic              # 3,000 synthetic agents simulated on eth and hotel

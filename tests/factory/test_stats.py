@@ -29,7 +29,7 @@ from tests.factory.conftest import TINY_CAMERA, compose_factory
 def render(tmp_path: Path, name: str, *overrides: str, agents: str = "synthetic") -> Path:
     cfg = compose_factory([*TINY_CAMERA, "+scene=hotel", f"out_dir={tmp_path / name}", "progress=false", *overrides])
     with open_dict(cfg):
-        cfg.agents = agents  # set after composing: see tests/factory/test_synthetic.py::config
+        cfg.agents = agents  # set after composing: see tests/factory/synthetic/test_synthetic.py::config
     return run_factory(cfg).out_dir
 
 
