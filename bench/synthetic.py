@@ -1,9 +1,9 @@
 """Synthetic-agent simulation alone (planning + ORCA stepping, no rendering), per scene.
 
 What ``agents=synthetic`` runs in the factory's main process before rendering
-(:func:`factory.synthetic.agents.simulate_scene`, default ``conf/synthetic/default.yaml``), timed from
-the loaded scene (the planner's grid is built inside the timing), with the synthetic-agents
-issue's quality numbers computed as ``python -m factory.stats`` does, from the records.
+(:func:`factory.synthetic.agents.simulate_scene`, default settings: ``factory.config.SyntheticConfig``),
+timed from the loaded scene (the planner's grid is built inside the timing), with the
+synthetic-agents issue's quality numbers computed as ``python -m factory.stats`` does, from the records.
 """
 
 from __future__ import annotations
@@ -12,16 +12,17 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import numpy as np
 import shapely
-from omegaconf import open_dict
 
 from bench.report import Section, table
 from bench.workloads import compose_config
 from common.paths import resolve_data_root
-from factory.stats import TrajectorySet, TrajectoryStats, compute_stats, quality_failures
+from common.schemas import to_typed
+from factory.config import SyntheticConfig
+from factory.render.humans import HumansConfig
+from factory.stats import TrajectoryStats, compute_stats, quality_failures, trajectory_set
 from factory.synthetic.agents import record_track, simulate_scene, walking_obstacles
-from factory.synthetic.spec import AgentRecord, SimulationSummary
+from factory.synthetic.spec import SimulationSummary
 
 
 @dataclass(frozen=True)
@@ -40,36 +41,27 @@ def simulate(scene_name: str, trajectories: int) -> SceneRun:
     """Simulate ``trajectories`` agents on a scene with the default synthetic config."""
     from factory.scene.load import load_scene
 
-    cfg = compose_config([f"+scene={scene_name}", f"synthetic.trajectories={trajectories}"])
-    with open_dict(cfg):
-        cfg.agents = "synthetic"
+    cfg = compose_config([f"+scene={scene_name}", "agents=synthetic", f"synthetic.trajectories={trajectories}"])
     scene = load_scene(cfg.scene, resolve_data_root(cfg.data_root))
+    syn, rate_hz = to_typed(SyntheticConfig, cfg.synthetic, "synthetic"), float(cfg.rate_hz)
     cpu0, wall0 = time.process_time(), time.perf_counter()
-    records, summary = simulate_scene(cfg, scene)
+    records, summary = simulate_scene(syn, scene, rate_hz, int(cfg.seed))
     cpu_s, wall_s = time.process_time() - cpu0, time.perf_counter() - wall0
     blocked = shapely.union_all([shapely.Polygon(p) if len(p) >= 3 else shapely.LineString(p)
                                  for p in walking_obstacles(scene)])  # fmt: skip
-    stats = compute_stats(_trajectory_set(scene_name, records, blocked, cfg))
+    tracks = [record_track(r, rate_hz) for r in records]
+    parts = [(t.frames, t.positions_m, t.velocities_mps, r.outcome) for t, r in zip(tracks, records)]
+    humans = to_typed(HumansConfig, cfg.humans, "humans")
+    stats = compute_stats(trajectory_set(scene_name, "synthetic", parts, blocked, humans, rate_hz))
     return SceneRun(scene_name, cpu_s, wall_s, summary, stats, tuple(quality_failures(scene_name, stats)))
-
-
-def _trajectory_set(label: str, records: Sequence[AgentRecord], blocked: shapely.Geometry, cfg) -> TrajectorySet:
-    tracks = [record_track(r, cfg.rate_hz) for r in records]
-    return TrajectorySet(
-        label=label, source="synthetic",
-        frames=np.concatenate([t.frames for t in tracks]).astype(np.int64),
-        xy_m=np.vstack([t.positions_m for t in tracks]), vel_mps=np.vstack([t.velocities_mps for t in tracks]),
-        starts=np.concatenate([[0], np.cumsum([len(t.frames) for t in tracks])]).astype(np.int64),
-        outcomes=tuple(r.outcome for r in records), blocked=blocked, radius_m=float(cfg.humans.body_radius_m),
-        standing_speed_mps=float(cfg.humans.standing_speed_mps), rate_hz=float(cfg.rate_hz),
-    )  # fmt: skip
 
 
 def synthetic_section(scenes: Sequence[str], trajectories: int) -> Section:
     """One row per scene and a total row."""
     runs = [simulate(name, trajectories) for name in scenes]
     rows = [_row(r.scene, [r]) for r in runs] + ([_row("total", runs)] if len(runs) > 1 else [])
-    body = [f"`simulate_scene` of {trajectories} trajectories per scene (default `conf/synthetic/default.yaml`, "
+    body = [f"`simulate_scene` of {trajectories} trajectories per scene (default settings "
+            "`factory.config.SyntheticConfig`, "
             "seed 0, one process, no rendering); CPU s = `time.process_time`; planning and ORCA are the "
             "simulation's own wall-clock split (sampling + global paths + replans, ORCA velocity calls).", ""]
     body += table(["scene", "trajectories", "frames", "agent-frames", "CPU s", "wall s", "planning s", "ORCA s",

@@ -13,18 +13,19 @@ from pathlib import Path
 from typing import Final
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from common import paths
 from common.paths import resolve_data_root
+from common.schemas import to_typed
 from factory.config import register_configs
 from factory.dataset.samples import sample_key
-from factory.render.camera import CameraSpec
+from factory.render.humans import HumansConfig
 from factory.run.render_unit import WorldSpec
 from factory.run.units import WorkUnit, plan_units
 from factory.scene.map_urdf import build_map_urdf, ground_plane_urdf
 from factory.scene.obstacles import ObstacleMap
-from factory.sources.population import PosedTrack, max_concurrent, pose_track
+from factory.sources.population import pose_track
 from factory.sources.tracks import Track
 
 CROWD_SEED: Final = 20240607  # any fixed seed: the crowd must be the same in every run
@@ -56,15 +57,6 @@ def compose_config(overrides: Sequence[str]) -> DictConfig:
     return paths.compose_config("factory", overrides)
 
 
-def world_spec(cfg: DictConfig, name: str, map_urdf: Path, ground_urdf: Path, population: Sequence[PosedTrack]) -> WorldSpec:
-    """A factory worker's spec for ``population`` (as ``factory.run.pipeline`` builds it)."""
-    return WorldSpec(
-        scene=name, camera=CameraSpec.from_config(cfg.camera), humans_cfg=OmegaConf.to_container(cfg.humans, resolve=True),
-        map_urdf=map_urdf, ground_urdf=ground_urdf, population=tuple(population),
-        max_humans=max_concurrent(population), rate_hz=cfg.rate_hz, png_compression=cfg.writer.png_compression,
-    )  # fmt: skip
-
-
 def scene_replay(scene_name: str, units: int | None, camera: Sequence[str] = (), shortest: bool = False) -> Workload:
     """``units`` work units spread evenly over a scene's replay (all of them if None).
 
@@ -86,7 +78,7 @@ def scene_replay(scene_name: str, units: int | None, camera: Sequence[str] = (),
     elif units is not None and units < len(planned):
         planned = [planned[i] for i in np.unique(np.linspace(0, len(planned) - 1, units).round().astype(int))]
     planned = [replace(u, index=k) for k, u in enumerate(planned)]
-    spec = world_spec(cfg, scene.name, scene.map_urdf, scene.ground_urdf, population)
+    spec = WorldSpec.from_config(cfg, scene.name, scene.map_urdf, scene.ground_urdf, population)
     share = "all units" if units is None else f"{len(planned)} of its units"
     text = f"{scene.name} replay, {share} ({cfg.unit_size} pedestrians each), everyone present in the world"
     return Workload(f"{scene.name} replay", spec, tuple(planned), text)
@@ -103,7 +95,7 @@ def dense_crowd(agents: int, frames: int, viewers: int, side_m: float, camera: S
         camera: extra config overrides.
     """
     cfg = compose_config(["+scene=hotel", *camera])  # any scene: only the camera/humans/writer nodes are used
-    rng = np.random.default_rng(CROWD_SEED)
+    rng, humans = np.random.default_rng(CROWD_SEED), to_typed(HumansConfig, cfg.humans, "humans")
     times_s = np.arange(frames) / cfg.rate_hz
     population = []
     for i in range(agents):
@@ -112,11 +104,11 @@ def dense_crowd(agents: int, frames: int, viewers: int, side_m: float, camera: S
         velocity = rng.uniform(*CROWD_SPEED_MPS) * np.array([math.cos(heading), math.sin(heading)])
         positions, velocities = _bounce(start + times_s[:, None] * velocity, velocity, side_m)
         track = Track(i, times_s, positions, velocities, positions[-1], source="synthetic", frames=np.arange(frames))
-        population.append(pose_track(sample_key("crowd", "synthetic", i), track, cfg.humans, "train", outcome="timeout"))
+        population.append(pose_track(sample_key("crowd", "synthetic", i), track, humans, "train", outcome="timeout"))
     cache = _crowd_cache()
     bounds = (0.0, side_m, 0.0, side_m)
     map_urdf = build_map_urdf(ObstacleMap(polygons=(), bounds_m=bounds), (), 1.0, cache)
-    spec = world_spec(cfg, "crowd", map_urdf, ground_plane_urdf(bounds, cache), population)
+    spec = WorldSpec.from_config(cfg, "crowd", map_urdf, ground_plane_urdf(bounds, cache), population)
     units = plan_units(population[:viewers], cfg.unit_size)
     text = f"{agents} straight-line walkers in an open {side_m:g} m square, {frames} frames, {viewers} viewers"
     return Workload("dense crowd", spec, tuple(units), text)

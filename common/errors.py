@@ -40,3 +40,4 @@ class ConfigError(FactoryError):
     def __init__(self, key: str, problem: str) -> None:
         super().__init__(f"config '{key}': {problem}")
         self.key = key
+        self.problem = problem

@@ -1,5 +1,7 @@
 # Primary config of `python -m factory.run` (and factory.preview / bench).
-# Choose a scene with +scene=NAME (hotel | eth | zara01).
+# Choose a scene with +scene=NAME (hotel | eth | zara01). Every key and its default is in
+# factory/config.py (FactoryConfig and the group schemas; conf/README.md says where each lives);
+# `python -m factory.run +scene=hotel --cfg job` prints the composed config.
 defaults:
   - factory_schema
   - camera: default
@@ -8,18 +10,7 @@ defaults:
   - synthetic: default
   - _self_
 
-agents: real          # real | synthetic | mixed
 data_root: ${oc.env:SOCNAV_DATA_ROOT,null}  # null = ../shared/data next to the repo
-out_dir: null         # null = outputs/datasets/<scene>-<agents> under the launch directory; or an fsspec URL (s3://...)
-staging_dir: null     # remote out_dir only: where it is rendered before publishing; null = outputs/staging/<url hash>
-workers: 1
-executor: local       # local (process pool) | ray (see docs/scaling.md; ray.* settings)
-unit_size: 8          # recorded pedestrians per work unit (the resume / parallel grain)
-rate_hz: 10.0         # factory grid: tracks are resampled to it by interpolation
-seed: 0
-test_fraction: 0.1    # share of trajectories in the test split (seeded hash of scene+id)
-overwrite: false
-progress: true
 
 hydra:
   run:

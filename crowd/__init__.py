@@ -5,10 +5,10 @@ only on numpy, scipy and shapely (plus :mod:`common.errors` for the user-facing 
 
 Typical loop (10 Hz): plan once per agent, then every step head for the next waypoint::
 
-    planner = GridPlanner(polygons, bounds_m, clearance_m=0.3)
+    planner = GridPlanner(polygons, bounds_m, clearance_m=0.3, resolution_m=0.1)
     sim = OrcaSimulator(OrcaParams(), polygons, seed=seed)
     start, goal = planner.sample_start_goal(rng, min_distance_m=5.0)
-    follower = PathFollower(planner.plan(start, goal))
+    follower = PathFollower(planner.plan(start, goal), reach_radius_m=0.5)
     ...
     index = follower.next_index(position, index)
     pref = preferred_velocities(positions, targets, speeds, dt_s)

@@ -63,7 +63,7 @@ class PathFollower:
     """
 
     waypoints_m: np.ndarray
-    reach_radius_m: float = 0.5
+    reach_radius_m: float
 
     def next_index(self, position_m: ArrayLike, index: int) -> int:
         """Index of the waypoint to head for, given the current one (start with 1)."""
@@ -82,7 +82,8 @@ class GridPlanner:
         polygons: obstacle polygons, (K, 2) world-metre arrays (K == 1: a point, K == 2: a wall).
         bounds_m: (xmin, xmax, ymin, ymax) of the walkable area, metres.
         clearance_m: minimum distance kept from obstacles and bounds (agent radius + margin).
-        resolution_m: grid cell size, metres.
+        resolution_m: grid cell size, metres (the callers' configs: ``synthetic.planner_resolution_m``,
+            the evaluator's planner settings).
 
     Raises:
         PlanningError: no cell is free.
@@ -94,7 +95,7 @@ class GridPlanner:
         polygons: Sequence[ArrayLike],
         bounds_m: Sequence[float],
         clearance_m: float,
-        resolution_m: float = 0.1,
+        resolution_m: float,
     ) -> None:
         xmin, xmax, ymin, ymax = (float(b) for b in bounds_m)
         if not (xmax > xmin and ymax > ymin):

@@ -16,7 +16,8 @@ from typing import Any, Final, Optional
 from hydra.core.config_store import ConfigStore
 
 from common.errors import ConfigError
-from factory.config import CameraConfig, HumansConfig, SceneConfig, validate_camera
+from common.schemas import schema_node
+from factory.config import CameraSpec, HumansConfig, SceneConfig, validate_camera
 from factory.config import register_configs as register_factory_configs
 
 POLICY_NAMES: Final = ("deepsocnav", "orca", "sfm", "gt", "cv")
@@ -117,7 +118,7 @@ class EvaluateConfig:
     """Top-level ``python -m evaluate.run`` config."""
 
     scenes: dict[str, SceneConfig] = field(default_factory=dict)
-    camera: CameraConfig = field(default_factory=CameraConfig)
+    camera: CameraSpec = field(default_factory=CameraSpec)
     humans: HumansConfig = field(default_factory=HumansConfig)
     episodes: EpisodesConfig = field(default_factory=EpisodesConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
@@ -137,7 +138,7 @@ class EvaluateConfig:
 def register_configs() -> None:
     """Register the evaluate schema and the factory group schemas (idempotent)."""
     register_factory_configs()
-    ConfigStore.instance().store(name="evaluate_schema", node=EvaluateConfig)
+    ConfigStore.instance().store(name="evaluate_schema", node=schema_node(EvaluateConfig))  # frozen camera, humans
 
 
 def _check(ok: bool, key: str, problem: str) -> None:

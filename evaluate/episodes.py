@@ -90,10 +90,6 @@ class EpisodeSpec:
         """Steps until the time limit (the episode times out at this step)."""
         return int(math.floor(self.time_limit_s * self.rate_hz + _STEP_ROUNDING))
 
-    @property
-    def gt_path_length_m(self) -> float:
-        return float(distance_walked_m(self.gt_positions_m)[-1])
-
 
 @dataclass(frozen=True)
 class EpisodeRules:

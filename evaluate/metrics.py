@@ -18,6 +18,8 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike
 
+from common.geometry import polyline_length_m as path_length  # the length of the polyline through the positions
+
 if TYPE_CHECKING:
     from evaluate.episodes import EpisodeRules, EpisodeSpec, StepState
 
@@ -111,12 +113,6 @@ def average_displacement_error(agent_xy_m: ArrayLike, gt_xy_m: ArrayLike) -> flo
 def distance_to(xy_m: ArrayLike, goal_m: ArrayLike) -> float:
     """Centre distance of a point to the goal (FDE uses the episode's last position), metres."""
     return float(np.hypot(*(np.asarray(xy_m, float).reshape(2) - np.asarray(goal_m, float).reshape(2))))
-
-
-def path_length(xy_m: ArrayLike) -> float:
-    """Length of the polyline through the positions, metres (0 for fewer than two)."""
-    xy = np.asarray(xy_m, float).reshape(-1, 2)
-    return float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
 
 
 def path_length_ratio(agent_xy_m: ArrayLike, gt_xy_m: ArrayLike) -> float:

@@ -35,7 +35,6 @@ ABLATION: Final = {
     "halfPreTrain": (0.041, 0.056, 0.27, 0.34),
     "noPreTrain": (0.047, 0.094, 0.33, 0.41),
 }
-PAPER_NAMES: Final = {"gt": "GT", "orca": "RVO", "sfm": "SFM", "deepsocnav": "DeepSocNav", "navigan": "NaviGAN"}
 
 
 def ablation_variant(text: str) -> str | None:

@@ -1,9 +1,14 @@
 """Typed schemas for the factory's Hydra config (a misspelt key fails at compose time).
 
-Each config group (``scene``, ``camera``, ``humans``, ``writer``, ``synthetic``) has a dataclass
-here, registered in Hydra's ConfigStore as ``<group>/schema``; the YAML options under ``conf/``
-extend it. :func:`validate_factory_config` checks values (ranges, consistency) and raises
-:class:`~common.errors.ConfigError` naming the key.
+Each config group (``scene``, ``camera``, ``humans``, ``writer``, ``synthetic``) has a dataclass,
+registered in Hydra's ConfigStore as ``<group>/schema``; the YAML options under ``conf/`` select
+it. The dataclasses hold the defaults, each in one place (``conf/README.md``): here, or beside
+the code that owns the values (:class:`~factory.render.camera.CameraSpec`,
+:class:`~factory.render.humans.HumansConfig`, :class:`crowd.orca.OrcaParams` for
+``synthetic.orca``); the YAML holds only interpolations and what differs per option (a scene's
+files). The schemas whose values cross into workers and simulators are frozen and reach them as
+objects (:func:`common.schemas.to_typed`). :func:`validate_factory_config` checks values (ranges,
+consistency) and raises :class:`~common.errors.ConfigError` naming the key.
 
 How a run executes (``executor=local`` process pool or ``executor=ray``, :class:`RayConfig`) never
 changes what it writes (both render the same units with the same code), so ``executor`` and ``ray``
@@ -22,7 +27,11 @@ from omegaconf import MISSING
 
 from common.errors import ConfigError
 from common.paths import CONF_DIR
+from common.schemas import schema_node
 from common.storage import check_url, is_remote
+from crowd.orca import OrcaParams
+from factory.render.camera import CameraSpec, validate_camera
+from factory.render.humans import HumansConfig
 
 # ---- how a run executes its work units (never what it writes) ----
 
@@ -30,7 +39,7 @@ EXECUTORS: Final = ("local", "ray")
 EXECUTOR_KEYS: Final = ("executor", "ray")  # execution keys (see module docstring)
 
 
-@dataclass
+@dataclass(frozen=True)
 class RayConfig:
     """``executor=ray``: where the Ray cluster is and how units are spread over it.
 
@@ -58,7 +67,7 @@ class RayConfig:
     runtime_env: dict[str, Any] = field(default_factory=dict)
 
 
-def validate_executor_config(cfg: Any) -> None:
+def validate_executor_config(cfg: FactoryConfig) -> None:
     """Check ``executor`` and ``ray.*`` of a composed factory config; raises ConfigError naming the key."""
     if cfg.executor not in EXECUTORS:
         raise ConfigError("executor", f"must be one of {'|'.join(EXECUTORS)}, got {cfg.executor!r}")
@@ -66,7 +75,7 @@ def validate_executor_config(cfg: Any) -> None:
         validate_ray_config(cfg.ray)
 
 
-def validate_ray_config(ray_cfg: Any) -> None:
+def validate_ray_config(ray_cfg: RayConfig) -> None:
     """Check ``ray.*`` values; raises ConfigError naming the first bad key."""
     if ray_cfg.num_cpus is not None:
         if ray_cfg.address is not None:
@@ -83,28 +92,6 @@ def validate_ray_config(ray_cfg: Any) -> None:
         raise ConfigError("ray.cpus_per_actor", f"must be > 0, got {ray_cfg.cpus_per_actor}")
     if ray_cfg.max_retries < 0:
         raise ConfigError("ray.max_retries", f"must be >= 0, got {ray_cfg.max_retries}")
-
-
-@dataclass
-class CameraConfig:
-    """First-person depth camera (paper: 320x240, 135 deg horizontal FOV, 7 m range)."""
-
-    width_px: int = 320
-    height_px: int = 240
-    hfov_deg: float = 135.0
-    max_range_m: float = 7.0
-    near_m: float = 0.05
-    eye_height_m: float = 1.6
-
-
-@dataclass
-class HumansConfig:
-    """Articulated, animated pedestrian bodies."""
-
-    height_m: float = 1.75
-    body_radius_m: float = 0.2  # collision / personal radius, also used by metrics
-    stride_length_m: float = 1.4  # distance walked in one full gait cycle (two steps)
-    standing_speed_mps: float = 0.1  # below this a pedestrian stands still (gait frozen)
 
 
 @dataclass
@@ -136,7 +123,7 @@ class SceneConfig:
     min_obstacle_area_m2: float = 0.005  # blobs smaller than this are dropped (and counted)
 
 
-@dataclass
+@dataclass(frozen=True)
 class WriterConfig:
     """WebDataset shard writer."""
 
@@ -145,22 +132,13 @@ class WriterConfig:
     png_compression: int = 3  # zlib level 0-9 for the 16-bit depth PNG (lossless at any level)
 
 
-@dataclass
-class OrcaConfig:
-    """ORCA local avoidance of the synthetic agents (fields of :class:`crowd.orca.OrcaParams`)."""
-
-    neighbor_dist_m: float = 10.0  # CrowdNav's ORCA humans (Chen et al. 2019)
-    max_neighbors: int = 10  # CrowdNav
-    time_horizon_s: float = 3.0  # CrowdNav uses 5 s; 3 s avoids swerving unnaturally early
-    time_horizon_obst_s: float = 2.0  # shorter than for agents, so walls do not repel from afar
-    radius_m: float = 0.2  # the YAML sets ${humans.body_radius_m}
-    max_speed_mps: float = 2.2  # the YAML sets ${..speed_max_mps}
-    symmetry_noise_mps: float = 1e-4  # RVO2 examples/Blocks.cpp
-
-
-@dataclass
+@dataclass(frozen=True)
 class SyntheticConfig:
-    """Random-goal virtual agents (global path + ORCA local avoidance), see factory.synthetic."""
+    """Random-goal virtual agents (global path + ORCA local avoidance), see factory.synthetic.
+
+    ``orca`` is :class:`crowd.orca.OrcaParams` (its defaults); ``conf/synthetic/default.yaml`` ties
+    its ``radius_m`` to ``humans.body_radius_m`` and its ``max_speed_mps`` to ``speed_max_mps``.
+    """
 
     trajectories: int = 600  # agents spawned in total (with agents=mixed: at most, within the replay)
     target_agents: int = 12  # agents kept in the scene at once
@@ -182,7 +160,7 @@ class SyntheticConfig:
     replan_after_s: float = 2.0  # an agent that moved less than replan_progress_m in this long replans
     replan_progress_m: float = 0.5
     contact_tolerance_m: float = 0.005  # a step ending closer than 2 radius - this (and closer) is held
-    orca: OrcaConfig = field(default_factory=OrcaConfig)
+    orca: OrcaParams = field(default_factory=OrcaParams)
 
 
 @dataclass
@@ -207,7 +185,7 @@ class FactoryConfig:
     """Top-level ``python -m factory.run`` config."""
 
     scene: Optional[SceneConfig] = None  # chosen with +scene=NAME
-    camera: CameraConfig = field(default_factory=CameraConfig)
+    camera: CameraSpec = field(default_factory=CameraSpec)
     humans: HumansConfig = field(default_factory=HumansConfig)
     writer: WriterConfig = field(default_factory=WriterConfig)
     synthetic: SyntheticConfig = field(default_factory=SyntheticConfig)
@@ -238,15 +216,15 @@ EXECUTION_KEYS: Final = (
 def register_configs() -> None:
     """Register every schema in Hydra's ConfigStore (idempotent)."""
     store = ConfigStore.instance()
-    store.store(name="factory_schema", node=FactoryConfig)
-    for group, node in (
+    store.store(name="factory_schema", node=schema_node(FactoryConfig))
+    for group, schema in (
         ("scene", SceneConfig),
-        ("camera", CameraConfig),
+        ("camera", CameraSpec),
         ("humans", HumansConfig),
         ("writer", WriterConfig),
         ("synthetic", SyntheticConfig),
     ):
-        store.store(group=group, name="schema", node=node)
+        store.store(group=group, name="schema", node=schema_node(schema))
 
 
 def _check(ok: bool, key: str, problem: str) -> None:
@@ -254,22 +232,7 @@ def _check(ok: bool, key: str, problem: str) -> None:
         raise ConfigError(key, problem)
 
 
-def validate_camera(cam: Any) -> None:
-    """Check camera values; raises ConfigError naming the first bad key."""
-    _check(cam.width_px > 0, "camera.width_px", f"must be > 0, got {cam.width_px}")
-    _check(cam.height_px > 0, "camera.height_px", f"must be > 0, got {cam.height_px}")
-    _check(0 < cam.hfov_deg < 180, "camera.hfov_deg", f"must be in (0, 180), got {cam.hfov_deg}")
-    _check(cam.near_m > 0, "camera.near_m", f"must be > 0, got {cam.near_m}")
-    _check(
-        cam.max_range_m > cam.near_m,
-        "camera.max_range_m",
-        f"must be greater than camera.near_m ({cam.near_m}), got {cam.max_range_m}",
-    )
-    _check(cam.max_range_m <= 65.535, "camera.max_range_m", "must fit uint16 millimetres (<= 65.535)")
-    _check(cam.eye_height_m > 0, "camera.eye_height_m", f"must be > 0, got {cam.eye_height_m}")
-
-
-def validate_factory_config(cfg: Any) -> None:
+def validate_factory_config(cfg: FactoryConfig) -> None:
     """Check a composed factory config; raises ConfigError naming the first bad key."""
     _check(
         cfg.scene is not None,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import hydra
 import matplotlib
@@ -24,14 +24,18 @@ from omegaconf import DictConfig  # noqa: E402
 
 from common.cli import run_job  # noqa: E402
 from common.errors import ConfigError, FactoryError  # noqa: E402
-from common.paths import CONF_DIR, resolve_data_root
-from factory.config import register_configs, validate_camera
+from common.geometry import polyline_length_m  # noqa: E402
+from common.paths import CONF_DIR, resolve_data_root  # noqa: E402
+from factory.config import SceneConfig, register_configs, validate_camera  # noqa: E402
+
+if TYPE_CHECKING:
+    from factory.scene.load import Scene
 
 log = logging.getLogger("factory.preview")
 register_configs()
 
 
-def _to_pixels(scene_cfg: Any, data_root: Path, xy: np.ndarray) -> np.ndarray:
+def _to_pixels(scene_cfg: SceneConfig, data_root: Path, xy: np.ndarray) -> np.ndarray:
     from factory.sources.homography import load_homography
 
     if not scene_cfg.homography:
@@ -39,7 +43,7 @@ def _to_pixels(scene_cfg: Any, data_root: Path, xy: np.ndarray) -> np.ndarray:
     return load_homography(data_root / scene_cfg.homography, scene_cfg.pixel_order).world_to_pixels(xy)
 
 
-def draw_top_view(cfg: DictConfig, scene: Any, data_root: Path, path: Path) -> None:
+def draw_top_view(cfg: DictConfig, scene: Scene, data_root: Path, path: Path) -> None:
     """Obstacles, authored boxes and tracks over the reference image."""
     fig, ax = plt.subplots(figsize=(10, 8), dpi=100)
     if cfg.scene.reference_image and cfg.scene.homography:
@@ -63,29 +67,23 @@ def draw_top_view(cfg: DictConfig, scene: Any, data_root: Path, path: Path) -> N
     plt.close(fig)
 
 
-def depth_strip(cfg: DictConfig, scene: Any, ped_id: int | None, every: int, count: int) -> tuple[int, np.ndarray]:
+def depth_strip(cfg: DictConfig, scene: Scene, ped_id: int | None, every: int, count: int) -> tuple[int, np.ndarray]:
     """Render ``count`` frames (every ``every``-th) of one pedestrian; returns (ped_id, (count, H, W) metres)."""
-    from factory.render.camera import CameraSpec
     from factory.run.pipeline import build_population
     from factory.run.render_unit import UnitRenderer, WorldSpec
     from factory.run.units import plan_units
-    from factory.sources.population import max_concurrent
 
     world, _, _ = build_population(cfg, scene)
     if not world:
         raise FactoryError(f"scene {scene.name} has no usable pedestrians")
     if ped_id is None:
-        posed = max(world, key=path_length_m)
+        posed = max(world, key=lambda t: polyline_length_m(t.track.positions_m))  # the farthest walker
     else:
         matches = [t for t in world if t.track.ped_id == ped_id]
         if not matches:
             raise ConfigError("preview.ped_id", f"no pedestrian {ped_id} in scene {scene.name}")
         posed = matches[0]
-    spec = WorldSpec(
-        scene=scene.name, camera=CameraSpec.from_config(cfg.camera), humans_cfg=dict(cfg.humans),
-        map_urdf=scene.map_urdf, ground_urdf=scene.ground_urdf, population=tuple(world), max_humans=max_concurrent(world),
-        rate_hz=cfg.rate_hz, png_compression=1,
-    )
+    spec = WorldSpec.from_config(cfg, scene.name, scene.map_urdf, scene.ground_urdf, world)
     renderer = UnitRenderer(spec)
     try:
         frames_mm = renderer.render_frames(plan_units([posed], 1)[0])[posed.key]
@@ -93,11 +91,6 @@ def depth_strip(cfg: DictConfig, scene: Any, ped_id: int | None, every: int, cou
         renderer.close()
     picked = frames_mm[::every][:count].astype(np.float32) / 1000.0
     return int(posed.track.ped_id), picked
-
-
-def path_length_m(posed: Any) -> float:
-    """Distance a posed pedestrian walks (the default strip follows the farthest walker)."""
-    return float(np.linalg.norm(np.diff(posed.track.positions_m, axis=0), axis=1).sum())
 
 
 def save_strip(frames_m: np.ndarray, max_range_m: float, path: Path, title: str) -> None:

@@ -22,18 +22,21 @@ import tarfile
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import Final
 
 import numpy as np
 import shapely
-from omegaconf import OmegaConf
+from omegaconf import DictConfig, OmegaConf
 from scipy.spatial import cKDTree
 
 from common.errors import FactoryError
+from common.geometry import polyline_length_m
 from common.paths import SCENES_DIR, resolve_data_root
+from common.schemas import to_typed
 from factory.dataset.manifest import read_manifest
 from factory.dataset.reader import dataset_dir, shard_urls
-from factory.dataset.samples import META_EXT
+from factory.dataset.samples import META_EXT, SampleMeta
+from factory.render.humans import HumansConfig
 from factory.scene.geometry import load_scene_geometry, walking_footprints
 from factory.scene.obstacles import load_obstacle_map
 from factory.sources.registry import load_scene_tracks
@@ -166,7 +169,7 @@ def min_cross_distance(frames_a: np.ndarray, xy_a: np.ndarray, frames_b: np.ndar
 
 def path_shape(pieces: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     """(T,) path lengths (metres) and (T,) straightness (NaN for paths shorter than the minimum)."""
-    lengths = np.array([np.hypot(*np.diff(p, axis=0).T).sum() for p in pieces])
+    lengths = np.array([polyline_length_m(p) for p in pieces])
     straight = np.array([np.hypot(*(p[-1] - p[0])) for p in pieces])
     ok = lengths >= STRAIGHTNESS_MIN_PATH_M
     return lengths, np.where(ok, straight / np.where(ok, lengths, 1.0), np.nan)
@@ -224,7 +227,7 @@ def _percentiles(name: str, unit: str, values: np.ndarray) -> dict[str, float]:
 # -- loading --------------------------------------------------------------------------------------
 
 
-def scene_blocked(scene_cfg: Any, data_root: Path) -> shapely.Geometry:
+def scene_blocked(scene_cfg: DictConfig, data_root: Path) -> shapely.Geometry:
     """Union of a scene's obstacle shapes and walking box footprints (prepared), world metres."""
     needs_tracks = not scene_cfg.obstacle_map and scene_cfg.get("bounds_m") is None
     tracks = load_scene_tracks(scene_cfg, data_root) if needs_tracks else None
@@ -235,17 +238,17 @@ def scene_blocked(scene_cfg: Any, data_root: Path) -> shapely.Geometry:
     return union
 
 
-def iter_metas(shard: str | Path) -> Iterator[dict[str, Any]]:
+def iter_metas(shard: str | Path) -> Iterator[SampleMeta]:
     """The ``meta.json`` of every sample of a shard, in order (other members are skipped unread)."""
     with tarfile.open(shard, mode="r:") as tar:
         for member in tar:
-            if member.isfile() and member.name.endswith("." + META_EXT):
-                handle = tar.extractfile(member)
-                yield json.loads(handle.read().decode("utf-8")) if handle is not None else {}
+            handle = tar.extractfile(member) if member.name.endswith("." + META_EXT) else None
+            if handle is not None:
+                yield SampleMeta.from_json(handle.read())
 
 
-def _trajectory_set(label: str, source: str, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]],
-                    blocked: shapely.Geometry, humans: Any, rate_hz: float) -> TrajectorySet:
+def trajectory_set(label: str, source: str, parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]],
+                   blocked: shapely.Geometry, humans: HumansConfig, rate_hz: float) -> TrajectorySet:
     """Flatten (frames, xy, vel, outcome) parts into a set."""
     sizes = [len(f) for f, _, _, _ in parts]
     return TrajectorySet(
@@ -271,19 +274,19 @@ def load_dataset(path: str | Path, source: str | None = None, data_root: str | N
     """
     root = dataset_dir(path)
     cfg = OmegaConf.create(read_manifest(root)["config"])
+    humans = to_typed(HumansConfig, cfg.humans, "humans")
     blocked = scene_blocked(cfg.scene, resolve_data_root(data_root or cfg.get("data_root")))
     sets = []
     for src in ("real", "synthetic"):
         if source not in (None, src):
             continue
-        metas = sorted((m for url in shard_urls(root, source=src) for m in iter_metas(url)), key=lambda m: m["ped_id"])
+        metas = sorted((m for url in shard_urls(root, source=src) for m in iter_metas(url)), key=lambda m: m.ped_id)
         parts = [
-            (np.asarray(m["frame"]), np.column_stack([m["x_m"], m["y_m"]]),
-             np.column_stack([m["vx_mps"], m["vy_mps"]]), m["outcome"])
+            (m.frame, np.column_stack([m.x_m, m.y_m]), np.column_stack([m.vx_mps, m.vy_mps]), m.outcome)
             for m in metas
         ]
         if parts:
-            sets.append(_trajectory_set(f"{root.name} [{src}]", src, parts, blocked, cfg.humans, cfg.rate_hz))
+            sets.append(trajectory_set(f"{root.name} [{src}]", src, parts, blocked, humans, cfg.rate_hz))
     return sets
 
 
@@ -302,8 +305,8 @@ def load_biwi(scene_name: str) -> TrajectorySet:
     tracks = load_scene_tracks(cfg.scene, data_root)
     grid = [g for g in (resample(t, cfg.rate_hz) for t in tracks.tracks) if g is not None]
     parts = [(g.frames, g.positions_m, g.velocities_mps, "replayed") for g in grid]
-    return _trajectory_set(f"biwi {scene_name} (raw)", "real", parts, scene_blocked(cfg.scene, data_root),
-                           cfg.humans, cfg.rate_hz)
+    return trajectory_set(f"biwi {scene_name} (raw)", "real", parts, scene_blocked(cfg.scene, data_root),
+                          to_typed(HumansConfig, cfg.humans, "humans"), cfg.rate_hz)
 
 
 # -- report ---------------------------------------------------------------------------------------

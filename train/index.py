@@ -20,15 +20,15 @@ from pathlib import Path
 from typing import Any, Final, Optional
 
 from common.errors import ConfigError, InputFileError
+from common.hashing import unit_hash
 from common.storage import Location, check_url, is_file, is_remote, join, open_binary, read_bytes
 from factory.dataset.manifest import MANIFEST_NAME, read_manifest
 from factory.dataset.reader import select_shards
-from factory.dataset.samples import META_EXT
+from factory.dataset.samples import META_EXT, SampleMeta
 from factory.dataset.shards import split_member_name
 
 log = logging.getLogger(__name__)
 TRAIN_SPLIT: Final = "train"  # the factory's split names; "test" is reserved for the evaluator
-_HASH_SCALE: Final = float(1 << 64)
 
 
 @dataclass(frozen=True)
@@ -73,11 +73,6 @@ class StageData:
     missing: tuple[str, ...]
 
 
-def unit_hash(text: str) -> float:
-    """A stable pseudo-random number in [0, 1) from a string (sha256, platform independent)."""
-    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") / _HASH_SCALE
-
-
 def is_validation(key: str, val_fraction: float) -> bool:
     """Whether a train-split trajectory is held out for validation (fixed per key)."""
     return unit_hash(f"val:{key}") < val_fraction
@@ -115,19 +110,20 @@ def fraction_of(refs: Sequence[TrajectoryRef], fraction: float, budget: bool) ->
     return _lowest_subset_hashes(refs, round(fraction * len(refs)))
 
 
-def _meta_ref(key: str, meta: dict[str, Any], url: str) -> TrajectoryRef:
+def _meta_ref(key: str, parsed: dict[str, Any], url: str) -> TrajectoryRef:
     where = f"{key}.{META_EXT}"
     try:
-        xs = [*meta["x_m"], meta["goal_m"][0]]
-        ys = [*meta["y_m"], meta["goal_m"][1]]
+        meta = SampleMeta.from_dict(parsed)
+        xs = [*meta.x_m.tolist(), meta.goal_m[0]]
+        ys = [*meta.y_m.tolist(), meta.goal_m[1]]
         ref = TrajectoryRef(
             key=key, url=url,
-            n_frames=int(meta["n_frames"]), width_px=int(meta["width_px"]), height_px=int(meta["height_px"]),
-            max_range_m=float(meta["max_range_m"]), box_m=(min(xs), max(xs), min(ys), max(ys)),
+            n_frames=int(meta.n_frames), width_px=int(meta.width_px), height_px=int(meta.height_px),
+            max_range_m=float(meta.max_range_m), box_m=(min(xs), max(xs), min(ys), max(ys)),
         )
     except (KeyError, TypeError, IndexError, ValueError) as exc:
         raise InputFileError(url, f"{where}: meta.json lacks a usable field ({exc!r})") from None
-    if len(meta["x_m"]) != ref.n_frames or len(meta["vx_mps"]) != ref.n_frames:
+    if len(meta.x_m) != ref.n_frames or len(meta.vx_mps) != ref.n_frames:
         raise InputFileError(url, f"{where}: per-frame lists disagree with n_frames={ref.n_frames}")
     return ref
 

@@ -68,14 +68,14 @@ def trajectory_arrays(
 ) -> TrajectoryArrays:
     """Decode-side preparation: normalise depth and downscale it, normalise coordinates."""
     meta = traj.meta
-    d_max = float(meta["max_range_m"])
+    d_max = float(meta.max_range_m)
     p = downscale_depth(depth_mm_to_p(traj.depth_mm, d_max), input_hw, pool)
-    xy = np.stack([traj.array("x_m"), traj.array("y_m")], axis=-1)
-    velocity = np.stack([traj.array("vx_mps"), traj.array("vy_mps")], axis=-1).astype(np.float32)
-    min_p = np.minimum(traj.array("min_depth_m") / d_max, 1.0).astype(np.float32)
+    xy = np.stack([meta.x_m, meta.y_m], axis=-1)
+    velocity = np.stack([meta.vx_mps, meta.vy_mps], axis=-1).astype(np.float32)
+    min_p = np.minimum(meta.min_depth_m / d_max, 1.0).astype(np.float32)
     return TrajectoryArrays(
-        key=traj.key, p=np.ascontiguousarray(p), features=normaliser.features(xy, np.asarray(meta["goal_m"])),
-        velocity_mps=velocity, min_p=min_p, frame=traj.array("frame").astype(np.int64),
+        key=traj.key, p=np.ascontiguousarray(p), features=normaliser.features(xy, np.asarray(meta.goal_m)),
+        velocity_mps=velocity, min_p=min_p, frame=meta.frame.astype(np.int64),
     )
 
 

@@ -1,9 +1,5 @@
-# DeepSocNav paper: 320x240 depth, 135 deg horizontal FOV, d_max = 7 m.
+# The depth camera: defaults in factory.render.camera.CameraSpec (the paper's 320x240, 135 deg
+# horizontal FOV, d_max = 7 m, eye at 1.6 m). Override on the command line, e.g.
+# camera.width_px=64 camera.height_px=48, or add an option file beside this one.
 defaults:
   - schema
-width_px: 320
-height_px: 240
-hfov_deg: 135.0
-max_range_m: 7.0
-near_m: 0.05
-eye_height_m: 1.6

@@ -6,7 +6,6 @@ name: eth
 source:
   type: biwi_obsmat
   path: ewap_dataset/seq_eth/obsmat.txt
-  annotation_hz: 2.5
   groups: ewap_dataset/seq_eth/groups.txt
 homography: ewap_dataset/seq_eth/H.txt
 pixel_order: row_col

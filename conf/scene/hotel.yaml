@@ -6,7 +6,6 @@ name: hotel
 source:
   type: biwi_obsmat
   path: ewap_dataset/seq_hotel/obsmat.txt
-  annotation_hz: 2.5
   groups: ewap_dataset/seq_hotel/groups.txt
 homography: ewap_dataset/seq_hotel/H.txt
 pixel_order: row_col

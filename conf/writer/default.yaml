@@ -1,5 +1,3 @@
+# WebDataset shard writer: defaults in factory.config.WriterConfig.
 defaults:
   - schema
-maxcount: 2000
-maxsize: 536870912
-png_compression: 3

@@ -47,12 +47,13 @@ from typing import Any, Final
 from tqdm import tqdm
 
 from common import storage
+from common.hashing import sha256_file
 from common.storage import Location
 from factory.check.manifest import directory_problems, expectation, load_manifest, locate, manifest_entries
 from factory.check.report import CheckReport, ShardTally, count_problems, short_repr
 from factory.check.sample import Expectation, check_sample
 from factory.dataset.samples import SAMPLE_EXTS
-from factory.dataset.shards import sha256_file, split_member_name
+from factory.dataset.shards import split_member_name
 from factory.dataset.tar_reader import (
     MEMBER_KINDS,
     READ_CHUNK_BYTES,
@@ -290,4 +291,3 @@ def check_dataset(path: str | Path, fast: bool = False, progress: bool = False, 
     report.elapsed_s = time.perf_counter() - started
     log.debug("%s", report.summary())
     return report
-

@@ -18,10 +18,11 @@ from common import storage
 from common.errors import InputFileError
 from common.storage import TMP_SUFFIX, Location
 from factory.check.report import CheckReport, short_repr
-from factory.check.sample import SOURCES, SPLITS, Expectation, is_num
+from factory.check.sample import Expectation, is_num
 from factory.dataset.manifest import FORMAT, FORMAT_VERSION, MANIFEST_NAME, totals
 from factory.dataset.outdir import PARTIAL_DIR, flatten
 from factory.dataset.reader import dataset_dir
+from factory.dataset.samples import SOURCES, SPLITS
 from factory.dataset.tar_reader import unsafe_name_reason
 
 # factory.dataset.assemble: <scene>-<source>-<split>-<k:06d>.tar

@@ -2,7 +2,8 @@
 
 :func:`check_sample` takes one sample's payloads and returns its problems as one-line messages:
 ``meta.json`` is parsed with ``json.loads`` only (nothing is unpickled or evaluated) and checked
-field by field (types, lengths, finite numbers — ``json.loads`` accepts NaN and Infinity, so
+field by field against :class:`~factory.dataset.samples.SampleMeta` (its fields, their types and
+per-frame dtypes; the value rules are here: lengths, finite numbers — ``json.loads`` accepts NaN and Infinity, so
 they are looked for —, valid and consistent scene/source/split/outcome, contiguous frames with
 ``t_s == frame / rate_hz``); ``depth.png`` is checked chunk by chunk (CRCs, a 16-bit greyscale
 header of shape ``(n_frames * height_px, width_px)``) before it is decoded once with
@@ -29,42 +30,47 @@ from factory.check.report import short_repr
 from factory.dataset.samples import (
     DEPTH_EXT,
     META_EXT,
+    OUTCOMES,
+    PER_FRAME_DTYPES,
     PER_FRAME_FIELDS,
     SAMPLE_EXTS,
     SCALAR_FIELDS,
+    SCALAR_TYPES,
     SCHEMA_VERSION,
+    SOURCES,
+    SPLITS,
     sample_key,
 )
+from factory.render.camera import MAX_RANGE_LIMIT_M
 
 log = logging.getLogger(__name__)
 
-SOURCES: Final = ("real", "synthetic")
-SPLITS: Final = ("train", "test")
-OUTCOMES: Final = {"real": ("replayed",), "synthetic": ("goal", "timeout")}  # factory.dataset.samples schema
 _ALL_OUTCOMES: Final = tuple(o for per_source in OUTCOMES.values() for o in per_source)
-MAX_RANGE_LIMIT_M: Final = 65.535  # uint16 millimetres (factory.config.validate_camera)
 TIME_TOL_S: Final = 1e-6  # t_s is written as frame / rate_hz; JSON round-trips float64 exactly
 MIN_DEPTH_TOL_MM: Final = 0.5 + 1e-6  # min_depth_m may be unrounded; the image is rounded to 1 mm
 _PNG_SIGNATURE: Final = b"\x89PNG\r\n\x1a\n"
 _NAME_RE: Final = re.compile(r"[A-Za-z0-9_]+")  # scene names: no '.', '-', '/' (keys, shard names)
 
 _INT, _NUM, _STR = "an integer", "a finite number", "a string"
-_SCALARS: Final[dict[str, tuple[str, Callable[[Any], bool], str]]] = {
-    "schema": (_INT, lambda v: v == SCHEMA_VERSION, f"== {SCHEMA_VERSION}"),
-    "ped_id": (_INT, lambda v: v >= 0, ">= 0"),
-    "group_id": (_INT, lambda v: v >= -1, ">= -1"),
-    "n_frames": (_INT, lambda v: v >= 1, ">= 1"),
-    "width_px": (_INT, lambda v: v >= 1, ">= 1"),
-    "height_px": (_INT, lambda v: v >= 1, ">= 1"),
-    "rate_hz": (_NUM, lambda v: v > 0, "> 0"),
-    "hfov_deg": (_NUM, lambda v: 0 < v < 180, "in (0, 180)"),
-    "max_range_m": (_NUM, lambda v: 0 < v <= MAX_RANGE_LIMIT_M, f"in (0, {MAX_RANGE_LIMIT_M}]"),
-    "eye_height_m": (_NUM, lambda v: v > 0, "> 0"),
-    "scene": (_STR, lambda v: _NAME_RE.fullmatch(v) is not None, "letters, digits and '_'"),
-    "source": (_STR, lambda v: v in SOURCES, " | ".join(SOURCES)),
-    "split": (_STR, lambda v: v in SPLITS, " | ".join(SPLITS)),
-    "outcome": (_STR, lambda v: v in _ALL_OUTCOMES, " | ".join(_ALL_OUTCOMES)),
+_KINDS: Final = {int: _INT, float: _NUM, str: _STR}  # SampleMeta's scalar field types
+# The rule of each scalar field of SampleMeta (goal_m, a pair, is checked on its own).
+_RULES: Final[dict[str, tuple[Callable[[Any], bool], str]]] = {
+    "schema": (lambda v: v == SCHEMA_VERSION, f"== {SCHEMA_VERSION}"),
+    "ped_id": (lambda v: v >= 0, ">= 0"),
+    "group_id": (lambda v: v >= -1, ">= -1"),
+    "n_frames": (lambda v: v >= 1, ">= 1"),
+    "width_px": (lambda v: v >= 1, ">= 1"),
+    "height_px": (lambda v: v >= 1, ">= 1"),
+    "rate_hz": (lambda v: v > 0, "> 0"),
+    "hfov_deg": (lambda v: 0 < v < 180, "in (0, 180)"),
+    "max_range_m": (lambda v: 0 < v <= MAX_RANGE_LIMIT_M, f"in (0, {MAX_RANGE_LIMIT_M}]"),
+    "eye_height_m": (lambda v: v > 0, "> 0"),
+    "scene": (lambda v: _NAME_RE.fullmatch(v) is not None, "letters, digits and '_'"),
+    "source": (lambda v: v in SOURCES, " | ".join(SOURCES)),
+    "split": (lambda v: v in SPLITS, " | ".join(SPLITS)),
+    "outcome": (lambda v: v in _ALL_OUTCOMES, " | ".join(_ALL_OUTCOMES)),
 }
+_SCALARS: Final = {name: (_KINDS[SCALAR_TYPES[name]], *rule) for name, rule in _RULES.items()}
 _MAX_EXACT_INT: Final = 2**53  # larger JSON integers do not convert to float64 exactly (or at all)
 _INT_TYPES: Final = frozenset({int})  # json.loads gives int, float, str, bool, None, list, dict
 _REAL_TYPES: Final = frozenset({int, float})  # NaN/Infinity are floats: caught afterwards, with their index
@@ -134,14 +140,15 @@ def _per_frame_arrays(meta: dict[str, Any], n_frames: int, out: list[str]) -> di
             length = f"{len(values)} entries" if type(values) is list else type(values).__name__
             out.append(f"meta.json {name} must be a list of n_frames = {n_frames} values, got {length}")
             continue
-        allowed = _INT_TYPES if name == "frame" else _REAL_TYPES
+        integer = np.issubdtype(PER_FRAME_DTYPES[name], np.integer)
+        allowed = _INT_TYPES if integer else _REAL_TYPES
         if not set(map(type, values)) <= allowed:  # one C-level pass; the index only on failure
             wrong = next(i for i, v in enumerate(values) if type(v) not in allowed)
-            kind = "an integer" if name == "frame" else "a number"
+            kind = "an integer" if integer else "a number"
             out.append(f"meta.json {name}[{wrong}] = {short_repr(values[wrong])} is not {kind}")
             continue
         try:
-            array = np.asarray(values, dtype=np.int64 if name == "frame" else np.float64)
+            array = np.asarray(values, dtype=PER_FRAME_DTYPES[name])
         except OverflowError:
             out.append(f"meta.json {name} holds an integer too large to convert")
             continue

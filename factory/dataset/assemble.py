@@ -11,8 +11,9 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, Final
 
+from common.hashing import sha256_file
 from factory.dataset.outdir import crash_point
-from factory.dataset.shards import RawSample, ShardFile, iter_raw_samples, sha256_file
+from factory.dataset.shards import RawSample, ShardFile, iter_raw_samples
 
 _TAR_BLOCK: Final = 512  # tar header / padding granularity
 

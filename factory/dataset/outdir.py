@@ -9,7 +9,7 @@ shards (:func:`clear_dataset_files`). A ``.partial/`` holding only temporaries (
 before it recorded its config) counts as empty.
 
 Test hook: :func:`crash_point` SIGKILLs the process at a named point of a run when
-``$SOCNAV_FACTORY_KILL_AT`` says so (``tests/factory/test_resume.py`` uses it to kill a run
+``$SOCNAV_FACTORY_KILL_AT`` says so (``tests/factory/run/test_resume.py`` uses it to kill a run
 exactly there and resume it).
 """
 
@@ -32,8 +32,6 @@ log = logging.getLogger(__name__)
 PARTIAL_DIR: Final = ".partial"
 RUN_STATE: Final = "run.json"
 KILL_AT_ENV: Final = "SOCNAV_FACTORY_KILL_AT"  # test hook, "<stage>:<n>" (see crash_point)
-# Where a run can be killed by the hook, in the order a run reaches them.
-KILL_STAGES: Final = ("overwrite", "unit", "shard_tmp", "shard", "manifest", "cleanup", "publish")
 _stage_counts: dict[str, int] = {}
 
 

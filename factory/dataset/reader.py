@@ -1,7 +1,7 @@
 """Read a factory dataset: per-pedestrian frame sequences, filtered from the manifest.
 
 >>> for traj in iter_trajectories("outputs/datasets/hotel-real", split="train"):
-...     traj.depth_mm.shape, traj.array("x_m").shape   # (N, H, W), (N,)
+...     traj.depth_mm.shape, traj.meta.x_m.shape   # (N, H, W), (N,)
 
 A dataset may also be an fsspec URL (``s3://bucket/datasets/hotel-real``, ``file://...``): its
 manifest and shards are then read with ``fsspec.open(url, "rb")`` (see :mod:`common.storage`).

@@ -7,11 +7,10 @@ place only when complete, so a killed run never leaves a file that looks complet
 
 from __future__ import annotations
 
-import hashlib
 import io
 import os
 import tarfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO, Final
@@ -83,15 +82,6 @@ def write_atomic(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
-def sha256_file(path: Location, chunk_bytes: int = 1 << 22) -> str:
-    """Hex sha256 of a file (local path or fsspec URL), read in 4 MiB chunks."""
-    digest = hashlib.sha256()
-    with open_binary(path) as handle:
-        while block := handle.read(chunk_bytes):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 @dataclass(frozen=True)
 class RawSample:
     """A sample as stored: its key and ``{extension: bytes}`` payloads."""
@@ -135,9 +125,3 @@ def iter_raw_samples(source: Location | BinaryIO) -> Iterator[RawSample]:
             payloads[ext] = handle.read() if handle is not None else b""
         if key is not None:
             yield RawSample(key, payloads)
-
-
-def copy_samples(samples: Iterable[RawSample], shard: ShardFile) -> None:
-    """Append already-encoded samples to a shard."""
-    for sample in samples:
-        shard.write_sample(sample.key, sample.payloads)

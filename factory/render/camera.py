@@ -31,9 +31,11 @@ from typing import Any, Final
 
 import numpy as np
 
-from factory.config import validate_camera
+from common.errors import ConfigError
+from common.schemas import to_typed
 
 MM_PER_M: Final = 1000.0  # depth is stored as uint16 millimetres
+MAX_RANGE_LIMIT_M: Final = 65.535  # the largest depth uint16 millimetres hold
 # TinyRenderer's pixel sampling offsets (see module docstring), in pixels.
 _COL_SAMPLE_OFFSET_PX: Final = 0.0
 _ROW_SAMPLE_OFFSET_PX: Final = 1.0
@@ -63,6 +65,23 @@ class PixelWindow:
         return self.width_px * self.height_px
 
 
+def validate_camera(cam: Any) -> None:
+    """Check camera values (a :class:`CameraSpec` or a ``camera`` node); raises ConfigError naming the first bad key."""
+    checks = (
+        (cam.width_px > 0, "width_px", f"must be > 0, got {cam.width_px}"),
+        (cam.height_px > 0, "height_px", f"must be > 0, got {cam.height_px}"),
+        (0 < cam.hfov_deg < 180, "hfov_deg", f"must be in (0, 180), got {cam.hfov_deg}"),
+        (cam.near_m > 0, "near_m", f"must be > 0, got {cam.near_m}"),
+        (cam.max_range_m > cam.near_m, "max_range_m",
+         f"must be greater than camera.near_m ({cam.near_m}), got {cam.max_range_m}"),
+        (cam.max_range_m <= MAX_RANGE_LIMIT_M, "max_range_m", f"must fit uint16 millimetres (<= {MAX_RANGE_LIMIT_M})"),
+        (cam.eye_height_m > 0, "eye_height_m", f"must be > 0, got {cam.eye_height_m}"),
+    )
+    for ok, key, problem in checks:
+        if not ok:
+            raise ConfigError(f"camera.{key}", problem)
+
+
 @dataclass(frozen=True)
 class CameraSpec:
     """A level pinhole depth camera carried at eye height.
@@ -88,18 +107,37 @@ class CameraSpec:
 
     @classmethod
     def from_config(cls, cfg: Any) -> CameraSpec:
-        """Build from a ``camera`` config node (CameraConfig or DictConfig).
+        """The ``camera`` node of a composed config (or a mapping of these fields) as a spec.
 
         Raises:
             ConfigError: a value is out of range (names the ``camera.*`` key).
         """
-        return cls(
-            width_px=int(cfg.width_px),
-            height_px=int(cfg.height_px),
-            hfov_deg=float(cfg.hfov_deg),
-            max_range_m=float(cfg.max_range_m),
-            near_m=float(cfg.near_m),
-            eye_height_m=float(cfg.eye_height_m),
+        return to_typed(cls, cfg, "camera")
+
+    def in_view(self, forward_m: Any, left_m: Any, radius_m: float) -> Any:
+        """Whether circles meet the horizontal view frustum (near/far planes and the side planes).
+
+        A circle of radius ``r`` at camera coordinates (``forward``, ``left``) is out of view if its
+        planar depth is beyond ``max_range_m + r`` or below ``near_m - r``, or it lies more than
+        ``r`` outside either side plane of the horizontal field of view. Conservative: a circle
+        reported in view may still cover no pixel.
+
+        Args:
+            forward_m: centres' distance along the optical axis, metres: a float or (N,) array.
+            left_m: centres' distance to the left of it, metres, same shape.
+            radius_m: circle radius, metres.
+
+        Returns:
+            bool, or (N,) bool array for array input.
+        """
+        half = math.radians(self.hfov_deg) / 2.0
+        behind_side = -forward_m * math.sin(half)
+        side = left_m * math.cos(half)
+        return (
+            (forward_m - radius_m < self.max_range_m)
+            & (forward_m + radius_m > self.near_m)
+            & (behind_side + side <= radius_m)
+            & (behind_side - side <= radius_m)
         )
 
     @property
@@ -331,17 +369,3 @@ def depth_to_mm(depth_m: np.ndarray, max_range_m: float) -> np.ndarray:
     np.rint(mm, out=mm)
     np.clip(mm, 0, max_mm, out=mm)
     return mm.astype(np.uint16)
-
-
-def normalised_depth(depth_mm: np.ndarray, max_range_m: float) -> np.ndarray:
-    """The network input ``p = d / d_max`` (1 at and beyond d_max), from uint16 millimetres.
-
-    Args:
-        depth_mm: (H, W) uint16 millimetres, as written by :func:`depth_to_mm`.
-        max_range_m: saturation depth d_max, metres.
-
-    Returns:
-        (H, W) float32 in [0, 1].
-    """
-    max_mm = np.float32(round(max_range_m * MM_PER_M))
-    return np.minimum(np.asarray(depth_mm, dtype=np.float32) / max_mm, np.float32(1.0))

@@ -202,22 +202,9 @@ class HumanPool:
                 self._place(int(slot))
 
     def in_view(self, x_m: float, y_m: float, heading_rad: float, camera: CameraSpec) -> np.ndarray:
-        """(N,) bool: the slot's reach circle meets the horizontal view frustum.
-
-        In camera coordinates (``f`` forward, ``l`` left) a body of reach ``r`` is out of view
-        if its planar depth is beyond ``far + r`` or below ``near - r``, or it lies more than
-        ``r`` outside either side plane of the horizontal field of view.
-        """
+        """(N,) bool: the slot's reach circle meets the horizontal view frustum (:meth:`CameraSpec.in_view`)."""
         forward, left = self._camera_coords(x_m, y_m, heading_rad)
-        half = math.radians(camera.hfov_deg) / 2.0
-        behind_plane = -forward * math.sin(half)
-        r = self.reach_m
-        return (
-            (forward - r < camera.max_range_m)
-            & (forward + r > camera.near_m)
-            & (behind_plane + left * math.cos(half) <= r)
-            & (behind_plane - left * math.cos(half) <= r)
-        )
+        return camera.in_view(forward, left, self.reach_m)
 
     def window(self, x_m: float, y_m: float, heading_rad: float, camera: CameraSpec) -> PixelWindow | None:
         """Pixel window holding every pixel the shown bodies can cover (None if none can).

@@ -77,14 +77,38 @@ ELBOW_SWING_RAD: Final = math.radians(10.0)
 
 
 @dataclass(frozen=True)
+class HumansConfig:
+    """The ``humans`` config group (schema and defaults): every pedestrian's body and gait.
+
+    Attributes:
+        height_m: standing height of the articulated bodies, metres.
+        body_radius_m: collision / personal radius, metres (ORCA's radius; also used by metrics).
+        stride_length_m: distance walked in one full gait cycle (two steps), metres.
+        standing_speed_mps: below this a pedestrian stands still (gait frozen, heading held), m/s.
+    """
+
+    height_m: float = 1.75
+    body_radius_m: float = 0.2
+    stride_length_m: float = 1.4
+    standing_speed_mps: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("body_radius_m", "stride_length_m"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"humans.{name}", f"must be > 0, got {getattr(self, name)}")
+        if not self.standing_speed_mps >= 0:
+            raise ConfigError("humans.standing_speed_mps", f"must be >= 0, got {self.standing_speed_mps}")
+
+
+@dataclass(frozen=True)
 class HumanBody:
     """Dimensions of the generated body, derived from its height.
 
     Attributes:
-        height_m: standing height (soles to crown), metres.
+        height_m: standing height (soles to crown), metres (``humans.height_m``).
     """
 
-    height_m: float = 1.75
+    height_m: float
 
     def __post_init__(self) -> None:
         if not (0.5 <= self.height_m <= 2.5):
@@ -199,7 +223,7 @@ def build_human_urdf(body: HumanBody, cache_root: Path | None = None) -> Path:
 
     Args:
         body: the body's dimensions.
-        cache_root: directory for the file; ``factory.config.cache_dir()`` when None.
+        cache_root: directory for the file; ``common.paths.cache_dir()`` when None.
 
     Returns:
         Path of ``human_<hash>.urdf``.

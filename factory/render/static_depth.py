@@ -27,7 +27,7 @@ Two kinds of prism are handled differently:
   ray, then each row's height interval.
 
 Bound, measured against TinyRenderer's rasterisation of the same URDFs
-(tests/factory/test_static_depth.py; 450 views of Hotel, ETH and Zara01 from track points and
+(tests/factory/render/test_static_depth.py; 450 views of Hotel, ETH and Zara01 from track points and
 random poses): no pixel off by more than 1 cm, and at most 0.07 mm elsewhere (float32 z-buffer
 precision). A pixel on a silhouette edge can in principle flip (the rasteriser's coverage test and
 the closed form round differently); the tests allow 1e-4 of the pixels for that.
@@ -228,7 +228,7 @@ class StaticDepth:
     def _draw_piece(self, rays: _Rays, index: int, image: np.ndarray) -> None:
         """A convex off-level solid: its first surface on each row of the columns it is under/over."""
         cam, piece = self.camera, self._pieces[index]
-        if not _circle_in_frustum(piece.centre_m - rays.origin_m, piece.radius_m, rays, cam):
+        if not cam.in_view(*_frustum_coords(piece.centre_m - rays.origin_m, rays), piece.radius_m):
             return
         t_in, t_out = _clip_columns(rays, piece)
         hit = np.flatnonzero((t_in <= t_out) & (t_out >= cam.near_m))
@@ -306,19 +306,6 @@ def _segment_in_frustum(a: np.ndarray, b: np.ndarray, rays: _Rays, cam: CameraSp
         | ((-la > fa * tan_half) & (-lb > fb * tan_half))
     )
     return ~outside
-
-
-def _circle_in_frustum(centre: np.ndarray, radius_m: float, rays: _Rays, cam: CameraSpec) -> bool:
-    """False if a circle (eye-relative centre) is wholly outside one frustum half-plane."""
-    f, l = float(centre @ rays.forward), float(centre @ rays.left)
-    half = math.radians(cam.hfov_deg) / 2.0
-    behind_side = -f * math.sin(half)
-    return (
-        f - radius_m < cam.max_range_m
-        and f + radius_m > cam.near_m
-        and behind_side + l * math.cos(half) <= radius_m
-        and behind_side - l * math.cos(half) <= radius_m
-    )
 
 
 def _clip_columns(rays: _Rays, piece: _Piece) -> tuple[np.ndarray, np.ndarray]:

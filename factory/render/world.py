@@ -25,7 +25,7 @@ humans only, and only where they can be:
   before ray tests).
 
 Bound of the difference to rendering everything (``RenderOptions.naive()`` with the same
-ground), measured in tests/factory/test_static_depth.py, test_camera.py and test_world.py:
+ground), measured in tests/factory/render/test_static_depth.py, test_camera.py and test_world.py:
 culling and lazy posing change nothing (bit-identical); the analytic map is within 0.07 mm of the
 rasterised one (no pixel off by 1 cm in 450 real views); a cropped window's z-buffer differs by
 <= 2 float32 ulp (< 0.2 mm at 7 m), and an occlusion-edge pixel may flip (~2e-5 of the pixels);
@@ -42,7 +42,6 @@ from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any
 
 import numpy as np
 
@@ -50,7 +49,7 @@ from common.errors import InputFileError
 from common.quiet import quiet_fds
 from factory.render.camera import CameraSpec, PixelWindow
 from factory.render.human_pool import HIDDEN_RGBA, HumanPool, HumanPose
-from factory.render.humans import HumanBody, build_human_urdf
+from factory.render.humans import HumanBody, HumansConfig, build_human_urdf
 from factory.render.static_depth import Prism, StaticDepth
 from factory.render.static_prisms import body_prisms
 
@@ -118,13 +117,13 @@ class World:
 
     Args:
         camera: the first-person depth camera (the same for every viewer).
-        humans_cfg: ``humans`` config node (uses ``height_m``).
+        humans_cfg: the bodies' settings (uses ``height_m``).
         map_urdfs: static scene URDFs, loaded once with a fixed base.
         max_humans: bodies loaded up front (the most pedestrians present at once).
         options: rendering shortcuts (all on by default; ``RenderOptions.naive()`` for none).
         ground_urdf: ground-plane URDF; loaded, and hidden from the camera when
             ``options.analytic_ground``.
-        cache_root: where the human URDF is generated (``factory.config.cache_dir()`` if None).
+        cache_root: where the human URDF is generated (``common.paths.cache_dir()`` if None).
 
     Raises:
         InputFileError: a URDF is missing or PyBullet cannot load it.
@@ -133,7 +132,7 @@ class World:
     def __init__(
         self,
         camera: CameraSpec,
-        humans_cfg: Any,
+        humans_cfg: HumansConfig,
         map_urdfs: Sequence[Path] = (),
         max_humans: int = 0,
         options: RenderOptions = RenderOptions(),

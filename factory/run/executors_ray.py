@@ -37,7 +37,7 @@ from typing import Any, Final, Optional
 
 from common.errors import ConfigError
 from common.paths import cache_dir
-from factory.config import validate_ray_config
+from factory.config import RayConfig, validate_ray_config
 from factory.dataset.shards import write_atomic
 from factory.run.executors import UnitFailed
 from factory.run.render_unit import UnitRenderer, WorldSpec, unit_paths
@@ -150,7 +150,7 @@ class UnitActor:
         self.renderer.close()
 
 
-def connect(ray: ModuleType, ray_cfg: Any) -> bool:
+def connect(ray: ModuleType, ray_cfg: RayConfig) -> bool:
     """Join the configured cluster or start a local instance; True if this call started Ray.
 
     An already initialised Ray (e.g. a test's shared instance) is reused as it is.
@@ -158,7 +158,7 @@ def connect(ray: ModuleType, ray_cfg: Any) -> bool:
     if ray.is_initialized():
         log.info("ray: reusing the initialised instance")
         return False
-    runtime_env = _plain(ray_cfg.runtime_env)
+    runtime_env = dict(ray_cfg.runtime_env) or None  # ray.init: None = no runtime environment
     started = time.perf_counter()
     if ray_cfg.address is not None:
         check_reachable(ray_cfg.address)
@@ -204,19 +204,8 @@ def check_reachable(address: str) -> None:
         raise ConfigError("ray.address", f"no Ray cluster answers at {target}{hint}: {exc}") from exc
 
 
-def _plain(value: Any) -> Optional[dict[str, Any]]:
-    """A ``runtime_env`` setting as ``ray.init`` takes it (None when empty)."""
-    if not value:
-        return None
-    if isinstance(value, dict):
-        return value
-    from omegaconf import OmegaConf
-
-    return OmegaConf.to_container(value, resolve=True)
-
-
 def run_ray(
-    spec: WorldSpec, units: Sequence[WorkUnit], partial_dir: Path, ray_cfg: Any
+    spec: WorldSpec, units: Sequence[WorkUnit], partial_dir: Path, ray_cfg: RayConfig
 ) -> Iterator[tuple[WorkUnit, dict[str, Any]]]:
     """Yield ``(unit, record)`` for every unit, rendering them on Ray actors.
 
@@ -224,7 +213,7 @@ def run_ray(
         spec: the world every actor builds.
         units: units to render (each written to ``partial_dir`` before it is yielded).
         partial_dir: ``out_dir/.partial`` on this machine.
-        ray_cfg: a :class:`~factory.config.RayConfig` (dataclass or config node).
+        ray_cfg: the ``ray`` settings.
 
     Raises:
         UnitFailed: a unit still failed after ``ray_cfg.max_retries`` retries.
@@ -252,7 +241,7 @@ def run_ray(
 class _ActorPool:
     """Actors in slots; a slot whose actor died gets a new one."""
 
-    def __init__(self, ray: ModuleType, spec: WorldSpec, ray_cfg: Any, n_units: int) -> None:
+    def __init__(self, ray: ModuleType, spec: WorldSpec, ray_cfg: RayConfig, n_units: int) -> None:
         self.ray = ray
         static = (pack_static(spec.map_urdf), pack_static(spec.ground_urdf))
         self.init_refs = (ray.put(spec), ray.put(static))  # stored once, fetched once per node

@@ -23,20 +23,21 @@ from tqdm import tqdm
 
 from common.errors import ConfigError, FactoryError
 from common.paths import resolve_data_root
+from common.schemas import to_typed
 from common.storage import is_remote
-from factory.config import EXECUTION_KEYS, validate_factory_config
+from factory.config import EXECUTION_KEYS, RayConfig, SyntheticConfig, validate_factory_config
 from factory.dataset.assemble import assemble_shards
 from factory.dataset.manifest import MANIFEST_NAME, build_manifest, code_version, manifest_bytes, read_manifest
 from factory.dataset.outdir import PARTIAL_DIR, OutDirState, crash_point, prepare_out_dir, remove_stale_temporaries
 from factory.dataset.publish import finish_complete, prepare_remote, publish, staging_dir
 from factory.dataset.samples import sample_key
 from factory.dataset.shards import write_atomic
-from factory.render.camera import CameraSpec
+from factory.render.humans import HumansConfig
 from factory.run.executors import run_local
 from factory.run.render_unit import WorldSpec, unit_paths
 from factory.run.units import WorkUnit, plan_units
 from factory.scene.load import Scene, load_scene
-from factory.sources.population import PosedTrack, max_concurrent, pose_track, split_of
+from factory.sources.population import PosedTrack, pose_track, split_of
 from factory.sources.tracks import resample_tracks
 
 log = logging.getLogger(__name__)
@@ -98,14 +99,18 @@ def build_population(cfg: DictConfig, scene: Scene) -> tuple[list[PosedTrack], l
     """
     resampled = resample_tracks(scene.tracks, cfg.rate_hz)
     skipped = dict(resampled.skipped)
+    humans = to_typed(HumansConfig, cfg.humans, "humans")
     world: list[PosedTrack] = []
     for grid in resampled.tracks:
         split = split_of(scene.name, grid.source, grid.ped_id, cfg.seed, cfg.test_fraction)
-        world.append(pose_track(sample_key(scene.name, grid.source, grid.ped_id), grid, cfg.humans, split))
+        world.append(pose_track(sample_key(scene.name, grid.source, grid.ped_id), grid, humans, split))
     if cfg.agents in ("synthetic", "mixed"):
         from factory.synthetic.agents import synthetic_population
 
-        synthetic = synthetic_population(cfg, scene, replayed=world if cfg.agents == "mixed" else [])
+        synthetic = synthetic_population(
+            to_typed(SyntheticConfig, cfg.synthetic, "synthetic"), humans, scene, rate_hz=float(cfg.rate_hz),
+            seed=int(cfg.seed), test_fraction=float(cfg.test_fraction), replayed=world if cfg.agents == "mixed" else [],
+        )
         world = (world if cfg.agents == "mixed" else []) + synthetic
         recorded = synthetic if cfg.agents == "synthetic" else world
     else:
@@ -200,7 +205,8 @@ def _make_dataset(
     remove_stale_temporaries(out_dir)
     records = _completed_units(partial_dir, units)
     report.resumed_units = len(records)
-    _render_units(cfg, _world_spec(cfg, scene, world), units, records, partial_dir, report)
+    spec = WorldSpec.from_config(cfg, scene.name, scene.map_urdf, scene.ground_urdf, world)
+    _render_units(cfg, spec, units, records, partial_dir, report)
     parts = [(unit_paths(partial_dir, u.index)[0], records[u.index]) for u in units]
     shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
     manifest = build_manifest(
@@ -212,19 +218,6 @@ def _make_dataset(
     shutil.rmtree(partial_dir)
     report.state = "resumed" if report.resumed_units else "written"
     return _fill_from_manifest(report, manifest, started)
-
-
-def _world_spec(cfg: DictConfig, scene: Scene, world: list[PosedTrack]) -> WorldSpec:
-    return WorldSpec(
-        scene=scene.name,
-        camera=CameraSpec.from_config(cfg.camera),
-        humans_cfg=OmegaConf.to_container(cfg.humans, resolve=True),
-        map_urdf=scene.map_urdf, ground_urdf=scene.ground_urdf,
-        population=tuple(world),
-        max_humans=max_concurrent(world),
-        rate_hz=cfg.rate_hz,
-        png_compression=cfg.writer.png_compression,
-    )
 
 
 def _render_units(
@@ -239,7 +232,7 @@ def _render_units(
         if cfg.executor == "ray":
             from factory.run.executors_ray import run_ray  # optional extra: pip install '.[ray]'
 
-            results = run_ray(spec, todo, partial_dir, cfg.ray)
+            results = run_ray(spec, todo, partial_dir, to_typed(RayConfig, cfg.ray, "ray"))
         else:
             results = run_local(spec, todo, partial_dir, cfg.workers)
         for unit, record in results:

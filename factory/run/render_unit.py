@@ -17,12 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from factory.dataset.samples import SCHEMA_VERSION, encode_sample
+from common.schemas import to_typed
+from factory.config import FactoryConfig
+from factory.dataset.samples import SCHEMA_VERSION, SampleMeta, encode_sample
 from factory.dataset.shards import ShardFile, write_atomic
 from factory.render.camera import CameraSpec, depth_to_mm
+from factory.render.humans import HumansConfig
 from factory.render.world import HumanPose, RenderOptions, World
 from factory.run.units import WorkUnit
-from factory.sources.population import PosedTrack
+from factory.sources.population import PosedTrack, max_concurrent
 
 log = logging.getLogger(__name__)
 
@@ -34,7 +37,7 @@ class WorldSpec:
     Attributes:
         scene: scene name (recorded in every sample).
         camera: the depth camera.
-        humans_cfg: humans settings as a plain dict (HumansConfig fields).
+        humans: the bodies' settings.
         map_urdf: URDF of the static obstacles and authored geometry.
         ground_urdf: URDF of the ground plane (rendered analytically by the World).
         population: every pedestrian in the world, recorded or not.
@@ -46,7 +49,7 @@ class WorldSpec:
 
     scene: str
     camera: CameraSpec
-    humans_cfg: dict[str, Any]
+    humans: HumansConfig
     map_urdf: Path
     ground_urdf: Path
     population: tuple[PosedTrack, ...]
@@ -58,6 +61,23 @@ class WorldSpec:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "by_key", {t.key: t for t in self.population})
+
+    @classmethod
+    def from_config(
+        cls, cfg: FactoryConfig, scene: str, map_urdf: Path, ground_urdf: Path, population: Sequence[PosedTrack]
+    ) -> WorldSpec:
+        """The spec of a factory run (``camera``, ``humans``, ``rate_hz``, ``writer.png_compression`` of ``cfg``)."""
+        return cls(
+            scene=scene,
+            camera=CameraSpec.from_config(cfg.camera),
+            humans=to_typed(HumansConfig, cfg.humans, "humans"),
+            map_urdf=map_urdf,
+            ground_urdf=ground_urdf,
+            population=tuple(population),
+            max_humans=max_concurrent(population),
+            rate_hz=float(cfg.rate_hz),
+            png_compression=int(cfg.writer.png_compression),
+        )
 
 
 @dataclass
@@ -80,7 +100,7 @@ class UnitRenderer:
         self.stats = UnitStats()
         self.world = World(
             camera=spec.camera,
-            humans_cfg=_Namespace(spec.humans_cfg),
+            humans_cfg=spec.humans,
             map_urdfs=(spec.map_urdf,),
             ground_urdf=spec.ground_urdf,
             max_humans=max(1, spec.max_humans),
@@ -148,7 +168,7 @@ class UnitRenderer:
                 shard.write_sample(key, payloads)
                 size = sum(len(p) for p in payloads.values())
                 samples.append(
-                    {"key": key, "source": posed.track.source, "split": posed.split, "frames": meta["n_frames"],
+                    {"key": key, "source": posed.track.source, "split": posed.split, "frames": meta.n_frames,
                      "bytes": size}
                 )
                 stats.bytes += size
@@ -178,44 +198,37 @@ def _pose_at(posed: PosedTrack, frame: int) -> HumanPose:
     )
 
 
-def trajectory_meta(spec: WorldSpec, posed: PosedTrack, depth_mm: np.ndarray) -> dict[str, Any]:
-    """The ``meta.json`` of one trajectory (schema in :mod:`factory.dataset.samples`)."""
+def trajectory_meta(spec: WorldSpec, posed: PosedTrack, depth_mm: np.ndarray) -> SampleMeta:
+    """The ``meta.json`` record of one trajectory (schema in :mod:`factory.dataset.samples`)."""
     track, cam = posed.track, spec.camera
     n = len(track)
     if depth_mm.shape[0] != n:
         raise RuntimeError(f"{posed.key}: rendered {depth_mm.shape[0]} frames for a {n}-frame track")
-    return {
-        "schema": SCHEMA_VERSION,
-        "scene": spec.scene,
-        "source": track.source,
-        "split": posed.split,
-        "ped_id": int(track.ped_id),
-        "group_id": int(track.group_id),
-        "goal_m": [float(v) for v in track.goal_m],
-        "outcome": posed.outcome,
-        "rate_hz": float(spec.rate_hz),
-        "n_frames": n,
-        "width_px": cam.width_px,
-        "height_px": cam.height_px,
-        "hfov_deg": float(cam.hfov_deg),
-        "max_range_m": float(cam.max_range_m),
-        "eye_height_m": float(cam.eye_height_m),
-        "frame": [int(f) for f in track.frames],
-        "t_s": [float(t) for t in track.times_s],
-        "x_m": track.positions_m[:, 0].tolist(),
-        "y_m": track.positions_m[:, 1].tolist(),
-        "vx_mps": track.velocities_mps[:, 0].tolist(),
-        "vy_mps": track.velocities_mps[:, 1].tolist(),
-        "heading_rad": posed.headings_rad.tolist(),
-        "min_depth_m": (depth_mm.reshape(n, -1).min(axis=1) / 1000.0).tolist(),
-    }
-
-
-class _Namespace:
-    """Attribute access over a plain dict (configs cross process boundaries as dicts)."""
-
-    def __init__(self, values: dict[str, Any]) -> None:
-        self.__dict__.update(values)
+    return SampleMeta(
+        schema=SCHEMA_VERSION,
+        scene=spec.scene,
+        source=track.source,
+        split=posed.split,
+        ped_id=int(track.ped_id),
+        group_id=int(track.group_id),
+        goal_m=(float(track.goal_m[0]), float(track.goal_m[1])),
+        outcome=posed.outcome,
+        rate_hz=float(spec.rate_hz),
+        n_frames=n,
+        width_px=cam.width_px,
+        height_px=cam.height_px,
+        hfov_deg=float(cam.hfov_deg),
+        max_range_m=float(cam.max_range_m),
+        eye_height_m=float(cam.eye_height_m),
+        frame=np.asarray(track.frames, dtype=np.int64),
+        t_s=np.asarray(track.times_s, dtype=np.float64),
+        x_m=track.positions_m[:, 0],
+        y_m=track.positions_m[:, 1],
+        vx_mps=track.velocities_mps[:, 0],
+        vy_mps=track.velocities_mps[:, 1],
+        heading_rad=posed.headings_rad,
+        min_depth_m=depth_mm.reshape(n, -1).min(axis=1) / 1000.0,
+    )
 
 
 # ---- process-pool plumbing: one renderer per worker process --------------------------------------

@@ -8,15 +8,18 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
+from common.hashing import sha256_file
 from common.paths import SCENES_DIR, cache_dir
-from factory.dataset.shards import sha256_file
 from factory.scene.geometry import Box, load_scene_geometry
 from factory.scene.map_urdf import build_map_urdf, ground_plane_urdf
 from factory.scene.obstacles import ObstacleMap, load_obstacle_map
 from factory.sources.registry import load_scene_tracks
 from factory.sources.tracks import TrackSet
+
+if TYPE_CHECKING:
+    from factory.config import SceneConfig
 
 
 @dataclass(frozen=True)
@@ -40,7 +43,7 @@ class Scene:
     inputs: dict[str, str]
 
 
-def _input_files(scene_cfg: Any, data_root: Path) -> dict[str, Path]:
+def _input_files(scene_cfg: SceneConfig, data_root: Path) -> dict[str, Path]:
     rel = {
         "source": scene_cfg.source.path,
         "groups": scene_cfg.source.groups,
@@ -57,7 +60,7 @@ def _sha256(path: Path) -> str:
     return sha256_file(path) if path.is_file() else "missing"
 
 
-def load_scene(scene_cfg: Any, data_root: Path, cache_root: Path | None = None) -> Scene:
+def load_scene(scene_cfg: SceneConfig, data_root: Path, cache_root: Path | None = None) -> Scene:
     """Read a scene's tracks and map and build (or reuse) its URDFs.
 
     Raises:

@@ -56,7 +56,7 @@ def build_map_urdf(
         obstacle_map: obstacle polygons (with holes), world metres.
         boxes: authored boxes, world metres.
         obstacle_height_m: height the obstacle polygons are extruded to, metres (> 0).
-        cache_root: cache directory (``factory.config.cache_dir()`` or a test's tmp_path).
+        cache_root: cache directory (``common.paths.cache_dir()`` or a test's tmp_path).
 
     Returns:
         Path of ``map.urdf``; its meshes sit next to it.

@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Final
 
 import cv2
 import numpy as np
@@ -27,6 +27,9 @@ from shapely.geometry.polygon import orient
 from common.errors import ConfigError, InputFileError
 from factory.sources.homography import Homography, load_homography
 from factory.sources.tracks import TrackSet
+
+if TYPE_CHECKING:
+    from factory.config import SceneConfig
 
 logger = logging.getLogger(__name__)
 
@@ -99,7 +102,7 @@ class ObstacleMap:
         return self.inside_bounds(xy_m) & ~self.contains(xy_m)
 
 
-def load_obstacle_map(scene_cfg: Any, data_root: Path, tracks: TrackSet | None = None) -> ObstacleMap:
+def load_obstacle_map(scene_cfg: SceneConfig, data_root: Path, tracks: TrackSet | None = None) -> ObstacleMap:
     """Read a scene's obstacle map into world polygons.
 
     Args:
@@ -240,7 +243,7 @@ def image_bounds(homography: Homography, width_px: int, height_px: int) -> Bound
     return float(xmin), float(xmax), float(ymin), float(ymax)
 
 
-def _configured_bounds(scene_cfg: Any) -> Bounds | None:
+def _configured_bounds(scene_cfg: SceneConfig) -> Bounds | None:
     bounds = scene_cfg.bounds_m
     if bounds is None:
         return None

@@ -14,13 +14,16 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from common.errors import ConfigError, InputFileError
 from factory.sources.homography import Homography, load_homography
 from factory.sources.tracks import Track, TrackSet, finite_difference_velocities
+
+if TYPE_CHECKING:
+    from factory.config import SceneConfig
 
 
 @dataclass(frozen=True)
@@ -112,7 +115,7 @@ def integer_ids(path: Path, values: np.ndarray, lines: np.ndarray, what: str = "
     return ids.astype(np.int64)
 
 
-def scene_homography(scene_cfg: Any, data_root: Path) -> Homography:
+def scene_homography(scene_cfg: SceneConfig, data_root: Path) -> Homography:
     """The scene's pixel -> world homography (``scene.homography``, ``scene.pixel_order``)."""
     order = scene_cfg.pixel_order
     if order not in ("col_row", "row_col"):

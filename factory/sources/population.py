@@ -7,14 +7,13 @@ the main process keeps the workers' per-frame loop to indexing.
 
 from __future__ import annotations
 
-import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from factory.render.humans import gait_phase_rad
+from common.hashing import unit_hash
+from factory.render.humans import HumansConfig, gait_phase_rad
 from factory.sources.tracks import Track, distance_walked_m, headings_rad
 
 
@@ -54,31 +53,28 @@ def split_of(scene: str, source: str, ped_id: int, seed: int, test_fraction: flo
 
     The assignment depends on nothing else, so it never changes when more data is added.
     """
-    digest = hashlib.sha256(f"{seed}/{scene}/{source}/{ped_id}".encode()).digest()
-    unit_interval = int.from_bytes(digest[:8], "big") / 2.0**64
-    return "test" if unit_interval < test_fraction else "train"
+    return "test" if unit_hash(f"{seed}/{scene}/{source}/{ped_id}") < test_fraction else "train"
 
 
 def gait_offset_rad(key: str) -> float:
     """A fixed per-pedestrian gait phase offset in [0, 2 pi) from its key, so companions don't march in step."""
-    digest = hashlib.sha256(f"gait/{key}".encode()).digest()
-    return 2.0 * np.pi * int.from_bytes(digest[:8], "big") / 2.0**64
+    return 2.0 * np.pi * unit_hash(f"gait/{key}")
 
 
 def pose_track(
-    key: str, track: Track, humans_cfg: Any, split: str, outcome: str = "replayed"
+    key: str, track: Track, humans: HumansConfig, split: str, outcome: str = "replayed"
 ) -> PosedTrack:
-    """Compute headings and gait phase of a resampled track."""
+    """Compute headings and gait phase of a resampled track (``humans``: standing speed, stride length)."""
     speeds = np.linalg.norm(track.velocities_mps, axis=1)
     return PosedTrack(
         key=key,
         track=track,
-        headings_rad=headings_rad(track.velocities_mps, humans_cfg.standing_speed_mps),
+        headings_rad=headings_rad(track.velocities_mps, humans.standing_speed_mps),
         gait_phase_rad=np.mod(
-            gait_offset_rad(key) + gait_phase_rad(distance_walked_m(track.positions_m), humans_cfg.stride_length_m),
+            gait_offset_rad(key) + gait_phase_rad(distance_walked_m(track.positions_m), humans.stride_length_m),
             2.0 * np.pi,
         ),
-        walking=speeds >= humans_cfg.standing_speed_mps,
+        walking=speeds >= humans.standing_speed_mps,
         split=split,
         outcome=outcome,
     )

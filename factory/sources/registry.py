@@ -18,10 +18,13 @@ import logging
 import pkgutil
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from common.errors import ConfigError
 from factory.sources.tracks import TrackSet
+
+if TYPE_CHECKING:
+    from factory.config import SceneConfig
 
 log = logging.getLogger(__name__)
 
@@ -56,7 +59,7 @@ def registered_sources() -> tuple[str, ...]:
     return tuple(sorted(_READERS))
 
 
-def load_scene_tracks(scene_cfg: Any, data_root: Path) -> TrackSet:
+def load_scene_tracks(scene_cfg: SceneConfig, data_root: Path) -> TrackSet:
     """Read a scene's tracks with the reader named by ``scene_cfg.source.type``.
 
     Args:

@@ -1,7 +1,8 @@
 """Synthetic random-goal agents of a scene, as posed tracks (``agents=synthetic | mixed``).
 
 The paper pre-trains on virtual agents walking to random goals on the real maps (Unity NavMesh
-path finding + RVO avoidance); this builds the same from the ``synthetic`` config node:
+path finding + RVO avoidance); this builds the same from the ``synthetic`` settings
+(:class:`~factory.config.SyntheticConfig`, ORCA's :class:`crowd.OrcaParams` inside it):
 :class:`crowd.GridPlanner` for free space and global paths, :class:`crowd.OrcaSimulator` for
 local avoidance, :class:`factory.synthetic.simulation.CrowdSimulation` for spawning and stopping.
 
@@ -9,8 +10,8 @@ What blocks walking is the scene's obstacle polygons plus the footprints of its 
 (:func:`~factory.scene.geometry.walking_footprints`), for the planner and for ORCA alike; ORCA
 also keeps the agents inside the map bounds. With ``agents=mixed`` the real pedestrians replay
 their tracks and are ORCA neighbours that do not react; agents appear only within the replay's
-frame span. The simulation runs once, in the calling (main) process, seeded by ``seed`` and the
-scene name, so every worker renders the same population.
+frame span. The simulation runs once, in the calling (main) process, seeded by the run's ``seed``
+and the scene name, so every worker renders the same population.
 
 The result is rendered and stored exactly like real tracks: ``source="synthetic"``, the same
 splits (:func:`~factory.sources.population.split_of`), keys ``<scene>_synthetic_<ped_id:06d>``,
@@ -23,14 +24,15 @@ from __future__ import annotations
 import logging
 import zlib
 from collections.abc import Sequence
-from dataclasses import fields
-from typing import Any, Final
+from typing import Final
 
 import numpy as np
 
 from common.errors import ConfigError
-from crowd import GridPlanner, OrcaParams, PlanningError
+from crowd import GridPlanner, PlanningError
+from factory.config import SyntheticConfig
 from factory.dataset.samples import sample_key
+from factory.render.humans import HumansConfig
 from factory.scene.geometry import walking_footprints
 from factory.scene.load import Scene
 from factory.sources.population import PosedTrack, pose_track, split_of
@@ -50,37 +52,25 @@ log = logging.getLogger(__name__)
 SOURCE: Final = "synthetic"  # Track.source of the generated agents (factory.dataset.samples schema)
 
 
-def orca_params(orca_cfg: Any) -> OrcaParams:
-    """:class:`OrcaParams` from the ``synthetic.orca`` node; raises ConfigError naming a bad key."""
-    values = {f.name: getattr(orca_cfg, f.name) for f in fields(OrcaParams)}
-    try:
-        return OrcaParams(**values)
-    except ConfigError as exc:
-        raise ConfigError(f"synthetic.{exc.key}", str(exc).split(": ", 1)[1]) from None
-
-
-def population_spec(syn_cfg: Any, rate_hz: float) -> PopulationSpec:
-    """:class:`PopulationSpec` from the ``synthetic`` node (checked, ConfigError naming the key)."""
+def population_spec(syn: SyntheticConfig, rate_hz: float) -> PopulationSpec:
+    """:class:`PopulationSpec` from the ``synthetic`` settings (checked, ConfigError naming the key)."""
     spec = PopulationSpec(
-        trajectories=int(syn_cfg.trajectories),
-        target_agents=int(syn_cfg.target_agents),
-        min_start_goal_m=float(syn_cfg.min_start_goal_m),
-        goal_radius_m=float(syn_cfg.goal_radius_m),
-        timeout_s=float(syn_cfg.timeout_s),
-        spawn_separation_m=float(syn_cfg.spawn_separation_m),
-        spawn_tries=int(syn_cfg.spawn_tries),
-        waypoint_reach_m=float(syn_cfg.waypoint_reach_m),
-        max_speed_mps=float(syn_cfg.orca.max_speed_mps),
-        speeds=SpeedDistribution(
-            float(syn_cfg.speed_mean_mps), float(syn_cfg.speed_std_mps),
-            float(syn_cfg.speed_min_mps), float(syn_cfg.speed_max_mps),
-        ),
-        dt_s=1.0 / float(rate_hz),
-        lanes=int(syn_cfg.lanes),
-        replan_after_s=float(syn_cfg.replan_after_s),
-        replan_progress_m=float(syn_cfg.replan_progress_m),
-        contact_tolerance_m=float(syn_cfg.contact_tolerance_m),
-        radius_m=float(syn_cfg.orca.radius_m),
+        trajectories=syn.trajectories,
+        target_agents=syn.target_agents,
+        min_start_goal_m=syn.min_start_goal_m,
+        goal_radius_m=syn.goal_radius_m,
+        timeout_s=syn.timeout_s,
+        spawn_separation_m=syn.spawn_separation_m,
+        spawn_tries=syn.spawn_tries,
+        waypoint_reach_m=syn.waypoint_reach_m,
+        max_speed_mps=syn.orca.max_speed_mps,
+        speeds=SpeedDistribution(syn.speed_mean_mps, syn.speed_std_mps, syn.speed_min_mps, syn.speed_max_mps),
+        dt_s=1.0 / rate_hz,
+        lanes=syn.lanes,
+        replan_after_s=syn.replan_after_s,
+        replan_progress_m=syn.replan_progress_m,
+        contact_tolerance_m=syn.contact_tolerance_m,
+        radius_m=syn.orca.radius_m,
     )
     check_population_spec(spec)
     return spec
@@ -91,13 +81,13 @@ def walking_obstacles(scene: Scene) -> list[np.ndarray]:
     return list(scene.obstacles.polygons) + list(walking_footprints(scene.boxes))
 
 
-def scene_planner(scene: Scene, syn_cfg: Any, radius_m: float) -> GridPlanner:
-    """The scene's global planner, keeping ``radius_m + planner_clearance_margin_m`` clearance.
+def scene_planner(scene: Scene, syn: SyntheticConfig) -> GridPlanner:
+    """The scene's global planner, keeping ``orca.radius_m + planner_clearance_margin_m`` clearance.
 
     Raises:
         ConfigError: the clearance leaves no free space.
     """
-    margin, resolution = float(syn_cfg.planner_clearance_margin_m), float(syn_cfg.planner_resolution_m)
+    radius_m, margin, resolution = syn.orca.radius_m, syn.planner_clearance_margin_m, syn.planner_resolution_m
     if margin < 0:
         raise ConfigError("synthetic.planner_clearance_margin_m", f"must be >= 0, got {margin}")
     if resolution <= 0:
@@ -115,25 +105,25 @@ def simulation_seeds(seed: int, scene_name: str) -> tuple[np.random.Generator, i
 
 
 def simulate_scene(
-    cfg: Any, scene: Scene, replayed: Sequence[PosedTrack] = ()
+    syn: SyntheticConfig, scene: Scene, rate_hz: float, seed: int, replayed: Sequence[PosedTrack] = ()
 ) -> tuple[list[AgentRecord], SimulationSummary]:
     """Run the scene's synthetic population (no rendering).
 
     Args:
-        cfg: the factory config (``synthetic``, ``rate_hz``, ``seed`` are read).
+        syn: the ``synthetic`` settings.
         scene: the loaded scene.
+        rate_hz: the frame grid (the run's ``rate_hz``).
+        seed: the run's ``seed``.
         replayed: real pedestrians to replay among the agents (``agents=mixed``), or none.
 
     Raises:
         ConfigError: bad ``synthetic`` values, or a scene too small for them.
     """
-    syn = cfg.synthetic
-    params = orca_params(syn.orca)
-    spec = population_spec(syn, cfg.rate_hz)
-    planner = scene_planner(scene, syn, params.radius_m)
-    rng, noise_seed = simulation_seeds(int(cfg.seed), scene.name)
+    spec = population_spec(syn, rate_hz)
+    planner = scene_planner(scene, syn)
+    rng, noise_seed = simulation_seeds(seed, scene.name)
     crowd = ReplayedCrowd.from_tracks([p.track for p in replayed])
-    sim = CrowdSimulation(spec, planner, walking_obstacles(scene), params, rng, noise_seed, crowd)
+    sim = CrowdSimulation(spec, planner, walking_obstacles(scene), syn.orca, rng, noise_seed, crowd)
     try:
         records = sim.run()
     except PlanningError as exc:
@@ -158,19 +148,24 @@ def record_track(record: AgentRecord, rate_hz: float) -> Track:
     )
 
 
-def synthetic_population(cfg: Any, scene: Scene, replayed: Sequence[PosedTrack] = ()) -> list[PosedTrack]:
+def synthetic_population(
+    syn: SyntheticConfig, humans: HumansConfig, scene: Scene, rate_hz: float, seed: int, test_fraction: float,
+    replayed: Sequence[PosedTrack] = (),
+) -> list[PosedTrack]:
     """The scene's synthetic agents, posed for rendering, in ``ped_id`` (spawn) order.
 
     Args:
-        cfg: the factory config.
+        syn: the ``synthetic`` settings.
+        humans: the ``humans`` settings (posing: gait, standing).
         scene: the loaded scene.
+        rate_hz, seed, test_fraction: the run's frame grid, seed and split (as for real tracks).
         replayed: the posed real pedestrians with ``agents=mixed`` (empty for ``synthetic``).
     """
-    records, _ = simulate_scene(cfg, scene, replayed)
+    records, _ = simulate_scene(syn, scene, rate_hz, seed, replayed)
     posed = []
     for record in records:
-        track = record_track(record, cfg.rate_hz)
-        split = split_of(scene.name, SOURCE, record.ped_id, cfg.seed, cfg.test_fraction)
+        track = record_track(record, rate_hz)
+        split = split_of(scene.name, SOURCE, record.ped_id, seed, test_fraction)
         key = sample_key(scene.name, SOURCE, record.ped_id)
-        posed.append(pose_track(key, track, cfg.humans, split, record.outcome))
+        posed.append(pose_track(key, track, humans, split, record.outcome))
     return posed

@@ -46,6 +46,9 @@ class SpeedDistribution:
 class PopulationSpec:
     """How many agents, where they go and when they stop (see the module docstring).
 
+    Built from the ``synthetic`` settings by :func:`factory.synthetic.agents.population_spec` (the
+    defaults are :class:`factory.config.SyntheticConfig`'s).
+
     Attributes:
         trajectories: agents to spawn in total.
         target_agents: agents kept walking at once (while more are to be spawned).
@@ -80,11 +83,11 @@ class PopulationSpec:
     max_speed_mps: float
     speeds: SpeedDistribution
     dt_s: float
-    lanes: int = 1
-    replan_after_s: float = 2.0
-    replan_progress_m: float = 0.5
-    contact_tolerance_m: float = 0.005
-    radius_m: float = 0.2
+    lanes: int
+    replan_after_s: float
+    replan_progress_m: float
+    contact_tolerance_m: float
+    radius_m: float
 
     @property
     def timeout_frames(self) -> int:

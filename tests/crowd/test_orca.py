@@ -239,7 +239,7 @@ def test_agent_pushed_at_a_wall_never_enters_it(polygon: np.ndarray, start_y: fl
 
 
 def test_agent_routes_around_a_wall_with_planner_and_never_penetrates_it() -> None:
-    planner = GridPlanner([WALL, BENCH], (-5.0, 5.0, -4.0, 4.0), clearance_m=RADIUS_M + 0.1)
+    planner = GridPlanner([WALL, BENCH], (-5.0, 5.0, -4.0, 4.0), clearance_m=RADIUS_M + 0.1, resolution_m=0.1)
     start, goal = np.array([-3.0, 0.0]), np.array([3.0, 0.0])
     follower = PathFollower(planner.plan(start, goal), reach_radius_m=0.4)
     assert len(follower.waypoints_m) > 2, "the straight line is blocked"

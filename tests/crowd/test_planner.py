@@ -85,7 +85,7 @@ def test_sampled_points_are_in_free_space(planner: GridPlanner) -> None:
 
 def test_start_goal_pairs_are_far_apart_and_on_the_same_side_of_a_dividing_wall() -> None:
     divider = np.array([[-0.1, -4.0], [0.1, -4.0], [0.1, 4.0], [-0.1, 4.0]])  # splits the scene
-    planner = GridPlanner([divider], BOUNDS, clearance_m=CLEARANCE_M)
+    planner = GridPlanner([divider], BOUNDS, clearance_m=CLEARANCE_M, resolution_m=0.1)
     rng = np.random.default_rng(2)
     for _ in range(50):
         start, goal = planner.sample_start_goal(rng, min_distance_m=3.0)
@@ -97,7 +97,7 @@ def test_start_goal_pairs_are_far_apart_and_on_the_same_side_of_a_dividing_wall(
 
 def test_no_path_through_a_dividing_wall_raises() -> None:
     divider = np.array([[0.0, -4.0], [0.0, 4.0]])  # a two-vertex wall across the scene
-    planner = GridPlanner([divider], BOUNDS, clearance_m=CLEARANCE_M)
+    planner = GridPlanner([divider], BOUNDS, clearance_m=CLEARANCE_M, resolution_m=0.1)
     assert not planner.reachable((-3.0, 0.0), (3.0, 0.0))
     with pytest.raises(PlanningError, match="no path from"):
         planner.plan((-3.0, 0.0), (3.0, 0.0))
@@ -105,7 +105,7 @@ def test_no_path_through_a_dividing_wall_raises() -> None:
 
 def test_no_free_space_and_points_inside_obstacles_raise(planner: GridPlanner) -> None:
     with pytest.raises(PlanningError, match="no free space"):
-        GridPlanner([], (0.0, 1.0, 0.0, 1.0), clearance_m=0.5)
+        GridPlanner([], (0.0, 1.0, 0.0, 1.0), clearance_m=0.5, resolution_m=0.1)
     with pytest.raises(PlanningError, match="start .* from free space"):
         planner.plan((2.75, 1.25), (-3.0, 0.0))  # middle of the bench
     with pytest.raises(PlanningError, match="no start/goal pair 50.0 m apart"):

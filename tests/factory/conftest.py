@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+import pybullet as pb
 import pytest
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from common.paths import compose_config
+from common.quiet import quiet_fds
 from factory.config import register_configs
 
 TINY_CAMERA = ["camera.width_px=64", "camera.height_px=48"]
@@ -18,6 +20,15 @@ def compose_factory(overrides: Sequence[str]) -> DictConfig:
     """The real ``conf/factory.yaml`` with overrides (as on the command line)."""
     register_configs()
     return compose_config("factory", overrides)
+
+
+@pytest.fixture()
+def client() -> Iterator[int]:
+    """A private PyBullet client (DIRECT, its C output silenced), disconnected afterwards."""
+    with quiet_fds(stdout=True, stderr=True):
+        cid = pb.connect(pb.DIRECT)
+    yield cid
+    pb.disconnect(physicsClientId=cid)
 
 
 @pytest.fixture

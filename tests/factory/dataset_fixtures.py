@@ -25,9 +25,10 @@ from typing import Any, Final
 
 import numpy as np
 
+from common.hashing import sha256_file
 from factory.dataset.manifest import MANIFEST_NAME, build_manifest, manifest_bytes, read_manifest, totals
-from factory.dataset.samples import SCHEMA_VERSION, encode_sample, sample_key
-from factory.dataset.shards import ShardFile, sha256_file, write_atomic
+from factory.dataset.samples import SCHEMA_VERSION, SampleMeta, encode_sample, sample_key
+from factory.dataset.shards import ShardFile, write_atomic
 from factory.render.camera import CameraSpec, depth_to_mm
 
 TINY_CAMERA: Final = CameraSpec(width_px=32, height_px=24)  # fast tests; paper camera is 320x240
@@ -150,7 +151,8 @@ def build_dataset(out_dir: Path, spec: DatasetSpec = DatasetSpec()) -> Path:
             depth = synthetic_depth_mm(n, spec.camera, rng)
             meta = trajectory_meta(spec.scene, source, split, ped_id, depth, spec.camera, spec.rate_hz,
                                    int(rng.integers(0, 500)), rng)
-            shard.write_sample(sample_key(spec.scene, source, ped_id), encode_sample(meta, depth, spec.png_compression))
+            payloads = encode_sample(SampleMeta.from_dict(meta), depth, spec.png_compression)
+            shard.write_sample(sample_key(spec.scene, source, ped_id), payloads)
             frames += n
         shard.commit()
         path = out_dir / name

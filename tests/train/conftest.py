@@ -18,10 +18,11 @@ import pytest
 import torch
 from omegaconf import DictConfig
 
+from common.hashing import sha256_file
 from common.paths import compose_config
 from factory.dataset.manifest import MANIFEST_NAME, build_manifest, manifest_bytes
-from factory.dataset.samples import SCHEMA_VERSION, encode_sample, sample_key
-from factory.dataset.shards import ShardFile, sha256_file, write_atomic
+from factory.dataset.samples import SCHEMA_VERSION, SampleMeta, encode_sample, sample_key
+from factory.dataset.shards import ShardFile, write_atomic
 from train.config import register_configs
 
 WIDTH_PX: Final = 32
@@ -73,7 +74,7 @@ def trajectory(
         "vx_mps": [v[0] for v in vel], "vy_mps": [v[1] for v in vel], "heading_rad": [0.0] * n_frames,
         "min_depth_m": [float(depth[i].min()) / 1000.0 for i in range(n_frames)],
     }
-    return sample_key(scene, source, ped), encode_sample(meta, depth, png_compression=1)
+    return sample_key(scene, source, ped), encode_sample(SampleMeta.from_dict(meta), depth, png_compression=1)
 
 
 def write_dataset(

@@ -89,8 +89,8 @@ def test_five_experiment_multirun(setup: tuple[Path, Path], tmp_path: Path) -> N
     # The evaluator's view: the full policy steps on a real rendered frame.
     policy = DeepSocNavPolicy.load(out["full"] / "checkpoints" / "policy.pt")
     traj = next(iter_trajectories(root / "hotel-real"))
-    xy = [traj.meta["x_m"][0], traj.meta["y_m"][0]]
-    v = policy.step(policy.prepare_depth(traj.depth_mm[0]), xy, traj.meta["goal_m"])
+    xy = [traj.meta.x_m[0], traj.meta.y_m[0]]
+    v = policy.step(policy.prepare_depth(traj.depth_mm[0]), xy, traj.meta.goal_m)
     assert v.shape == (2,) and np.all(np.isfinite(v))
 
 

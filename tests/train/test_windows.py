@@ -97,14 +97,14 @@ def test_pipeline_matches_the_factory_reader(tiny_root: Path) -> None:
     """Windows carry exactly the factory reader's normalised frames (downscaled by 2 here)."""
     refs, _ = scan_datasets([tiny_root / "tiny-real"], source="real", scenes=None)
     normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
-    traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta["ped_id"] == 5)
+    traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta.ped_id == 5)
     arrays = trajectory_arrays(traj, normaliser, (12, 16), "mean")
-    p = traj.normalised_depth()
+    p = traj.depth_mm.astype(np.float32) / np.float32(traj.meta.max_range_m * 1000.0)  # the README's p
     np.testing.assert_allclose(arrays.p, p.reshape(-1, 12, 2, 16, 2).mean(axis=(2, 4)), atol=1e-6)
-    assert arrays.min_p.tolist() == pytest.approx((traj.array("min_depth_m") / 7.0).tolist())
+    assert arrays.min_p.tolist() == pytest.approx((traj.meta.min_depth_m / 7.0).tolist())
     w = make_window(arrays, 4, 3)
-    np.testing.assert_allclose(w["pos_goal"][-1, :2], normaliser.normalise([traj.meta["x_m"][4], traj.meta["y_m"][4]]))
-    np.testing.assert_allclose(w["pos_goal"][-1, 2:], normaliser.normalise(traj.meta["goal_m"]))
+    np.testing.assert_allclose(w["pos_goal"][-1, :2], normaliser.normalise([traj.meta.x_m[4], traj.meta.y_m[4]]))
+    np.testing.assert_allclose(w["pos_goal"][-1, 2:], normaliser.normalise(traj.meta.goal_m))
 
 
 def test_refs_know_their_shard_and_extent(tiny_root: Path) -> None:

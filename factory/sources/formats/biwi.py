@@ -11,14 +11,14 @@ know the rate is right.
 
 ``groups.txt`` (``source.groups``, optional): one group per line, the ids walking together;
 blank lines are ignored. Overlapping groups are merged (see
-:func:`factory.sources.merge_groups`); a member's ``group_id`` is the smallest id of its group.
+:func:`factory.sources.parsing.merge_groups`); a member's ``group_id`` is the smallest id of its group.
 """
 
 from __future__ import annotations
 
 import logging
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 
@@ -27,13 +27,16 @@ from factory.sources.parsing import Observations, assemble_tracks, integer_ids, 
 from factory.sources.registry import register_source
 from factory.sources.tracks import TrackSet
 
+if TYPE_CHECKING:
+    from factory.config import SceneConfig
+
 log = logging.getLogger(__name__)
 
 OBSMAT_COLUMNS: Final = 8  # frame id x z y vx vz vy (BIWI ewap_dataset README)
 
 
 @register_source("biwi_obsmat")
-def read_biwi_obsmat(scene_cfg: Any, data_root: Path) -> TrackSet:
+def read_biwi_obsmat(scene_cfg: SceneConfig, data_root: Path) -> TrackSet:
     """Read a BIWI scene (``scene.source.path`` = obsmat.txt, optional ``source.groups``)."""
     source = scene_cfg.source
     path = resolve_input(data_root, source.path, "scene.source.path")

@@ -9,7 +9,7 @@ and ``scene.pixel_order``). Velocities are finite differences of the positions.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Final
 
 from common.errors import ConfigError
 from factory.sources.parsing import (
@@ -23,11 +23,14 @@ from factory.sources.parsing import (
 from factory.sources.registry import register_source
 from factory.sources.tracks import TrackSet
 
+if TYPE_CHECKING:
+    from factory.config import SceneConfig
+
 PLAIN_COLUMNS: Final = 4  # frame id x y
 
 
 @register_source("plain_txt")
-def read_plain_txt(scene_cfg: Any, data_root: Path) -> TrackSet:
+def read_plain_txt(scene_cfg: SceneConfig, data_root: Path) -> TrackSet:
     """Read a ``frame id x y`` file (``scene.source.path``; ``scene.source.video_fps`` required)."""
     source = scene_cfg.source
     if source.video_fps is None or source.video_fps <= 0:

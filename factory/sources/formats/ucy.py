@@ -6,7 +6,7 @@ from a lone ``-`` to the end of a line is a comment. ``frame`` counts 25 fps vid
 (``source.video_fps`` overrides); ``gaze_deg`` is ignored. Pedestrian ids are the 1-based
 spline index. Velocities are finite differences of the control points.
 
-Pixel convention, found on the zara01 data (see ``tests/factory/test_sources.py``):
+Pixel convention, found on the zara01 data (see ``tests/factory/sources/test_sources.py``):
 
 - ``x`` grows to the right and ``y`` grows *up*, origin at the image centre. Drawn on
   ``reference.png`` with ``row = H/2 - y``, 1.1 % of the 1520 control points fall on the
@@ -36,7 +36,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 
@@ -52,6 +52,9 @@ from factory.sources.parsing import (
 from factory.sources.registry import register_source
 from factory.sources.tracks import TrackSet
 
+if TYPE_CHECKING:
+    from factory.config import SceneConfig
+
 log = logging.getLogger(__name__)
 
 UCY_VIDEO_FPS: Final = 25.0  # frame rate of the Crowds-by-Example videos (dataset README)
@@ -59,7 +62,7 @@ POINT_FIELDS: Final = 4  # x y frame gaze_deg
 
 
 @register_source("ucy_vsp")
-def read_ucy_vsp(scene_cfg: Any, data_root: Path) -> TrackSet:
+def read_ucy_vsp(scene_cfg: SceneConfig, data_root: Path) -> TrackSet:
     """Read a UCY scene: ``source.path`` (annotation.vsp), ``source.image_size_px``, ``homography``."""
     source = scene_cfg.source
     path = resolve_input(data_root, source.path, "scene.source.path")

@@ -25,8 +25,10 @@ import pytest
 from common.errors import InputFileError
 from common.paths import REPO_ROOT
 from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset
+from factory.check import sample as sample_rules
 from factory.check.report import CheckReport
 from factory.dataset.manifest import MANIFEST_NAME, read_manifest
+from factory.dataset.samples import SCALAR_FIELDS
 from tests.factory.dataset_fixtures import (
     TINY_CAMERA,
     build_dataset,
@@ -76,6 +78,11 @@ def edit_meta(dataset: Path, edit: Callable[[dict[str, Any]], None]) -> None:
 
 
 # ---- clean ----------------------------------------------------------------------------------------
+
+
+def test_every_scalar_of_sample_meta_has_a_rule() -> None:
+    """The checker's rules cover SampleMeta's fields (goal_m, a pair, has its own check)."""
+    assert set(sample_rules._SCALARS) == set(SCALAR_FIELDS) - {"goal_m"}
 
 
 def test_clean_dataset_has_no_problems(dataset: Path) -> None:

@@ -3,27 +3,17 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 
 import numpy as np
 import pybullet as pb
 import pytest
 
 from common.errors import ConfigError
-from common.quiet import quiet_fds
-from factory.config import CameraConfig
-from factory.render.camera import CameraSpec, PixelWindow, depth_to_mm, normalised_depth
+from factory.render.camera import CameraSpec, PixelWindow, depth_to_mm
+from train.inputs import depth_mm_to_p  # the network input p, the one decoder of the stored millimetres
 
 PAPER = CameraSpec()  # 320x240, 135 deg, 7 m, eye 1.6 m
 SMALL = CameraSpec(width_px=160, height_px=120, hfov_deg=90.0, max_range_m=5.0, near_m=0.1, eye_height_m=1.2)
-
-
-@pytest.fixture()
-def client() -> Iterator[int]:
-    with quiet_fds(stdout=True, stderr=True):
-        cid = pb.connect(pb.DIRECT)
-    yield cid
-    pb.disconnect(physicsClientId=cid)
 
 
 Vec3 = tuple[float, float, float]
@@ -58,11 +48,26 @@ def test_vertical_fov_from_horizontal() -> None:
 
 
 def test_from_config_and_validation() -> None:
-    assert CameraSpec.from_config(CameraConfig()) == PAPER
+    assert CameraSpec.from_config({}) == PAPER  # the schema's defaults are the paper's camera
+    assert CameraSpec.from_config({"width_px": 64, "height_px": 48}) == CameraSpec(width_px=64, height_px=48)
     with pytest.raises(ConfigError, match="camera.hfov_deg"):
         CameraSpec(hfov_deg=180.0)
     with pytest.raises(ConfigError, match="camera.near_m"):
         CameraSpec(near_m=0.0)
+    with pytest.raises(ConfigError, match="camera.hfov_deg"):
+        CameraSpec.from_config({"hfov_deg": 180.0})
+    with pytest.raises(ConfigError, match="camera.width_pixels"):  # a misspelt key is refused, not ignored
+        CameraSpec.from_config({"width_pixels": 64})
+
+
+def test_in_view_tests_circles_against_the_horizontal_frustum() -> None:
+    cam = CameraSpec(hfov_deg=90.0, max_range_m=5.0, near_m=0.1)  # side planes at 45 deg
+    forward = np.array([1.0, 1.0, 1.0, 5.2, 5.4, -0.15, -0.25, 1.0])  # near - r = -0.2: -0.15 in, -0.25 out
+    left = np.array([0.0, 1.2, 1.5, 0.0, 0.0, 0.0, 0.0, -1.2])
+    # 1.2 m left at 1 m: 0.2 / sqrt(2) = 0.14 m outside the side plane (< r); 1.5 m: 0.35 m (> r).
+    expected = [True, True, False, True, False, True, False, True]
+    assert cam.in_view(forward, left, 0.3).tolist() == expected
+    assert [bool(cam.in_view(f, s, 0.3)) for f, s in zip(forward, left)] == expected  # scalars: same test
 
 
 @pytest.mark.parametrize("heading_rad", [0.0, 0.7, -2.5, math.pi])
@@ -92,17 +97,17 @@ def test_depth_encoding() -> None:
     mm = depth_to_mm(depth, 7.0)
     assert mm.dtype == np.uint16
     assert mm.tolist() == [[0, 1234, 1235, 7000, 7000, 7000, 0]]
-    p = normalised_depth(mm, 7.0)
+    p = depth_mm_to_p(mm, 7.0)
     assert p.dtype == np.float32
     assert p[0, 4] == 1.0 and p[0, 5] == 1.0
-    assert normalised_depth(np.array([3500], dtype=np.uint16), 7.0)[0] == 0.5
+    assert depth_mm_to_p(np.array([3500], dtype=np.uint16), 7.0)[0] == 0.5
     assert PAPER.max_range_mm == 7000
 
 
 def test_empty_view_reads_max_range(client: int) -> None:
     depth = render(client, PAPER)
     assert np.all(depth == np.float32(PAPER.max_range_m))
-    assert np.all(normalised_depth(depth_to_mm(depth, PAPER.max_range_m), PAPER.max_range_m) == 1.0)
+    assert np.all(depth_mm_to_p(depth_to_mm(depth, PAPER.max_range_m), PAPER.max_range_m) == 1.0)
 
 
 @pytest.mark.parametrize("distance_m", [1.0, 2.5, 5.0])

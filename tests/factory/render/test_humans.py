@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -11,23 +10,15 @@ import pybullet as pb
 import pytest
 
 from common.errors import ConfigError
-from common.quiet import quiet_fds
 from factory.render.humans import (
     JOINT_NAMES,
     HumanBody,
+    HumansConfig,
     base_height_m,
     build_human_urdf,
     gait_phase_rad,
     walking_joint_angles,
 )
-
-
-@pytest.fixture()
-def client() -> Iterator[int]:
-    with quiet_fds(stdout=True, stderr=True):
-        cid = pb.connect(pb.DIRECT)
-    yield cid
-    pb.disconnect(physicsClientId=cid)
 
 
 def load_body(cid: int, path: Path) -> tuple[int, list[int]]:
@@ -66,7 +57,7 @@ def test_standing_body_height_and_feet_on_ground(client: int, tmp_path: Path, he
 
 def test_hip_flexion_swings_the_leg_forward(client: int, tmp_path: Path) -> None:
     # The body faces +x: positive hip angle moves the knee to +x, positive knee angle the shin back.
-    body, joints = load_body(client, build_human_urdf(HumanBody(), tmp_path))
+    body, joints = load_body(client, build_human_urdf(HumanBody(HumansConfig().height_m), tmp_path))
     hip_l, knee_l = joints[JOINT_NAMES.index("hip_l")], joints[JOINT_NAMES.index("knee_l")]
     pb.resetJointState(body, hip_l, 0.5, physicsClientId=client)
     knee_x = pb.getLinkState(body, knee_l, physicsClientId=client)[4][0]  # knee joint frame = shin link frame
@@ -99,7 +90,7 @@ def test_walking_angles_symmetry_and_standing() -> None:
 
 
 def test_walking_legs_touch_the_ground(client: int, tmp_path: Path) -> None:
-    body_dims = HumanBody()
+    body_dims = HumanBody(HumansConfig().height_m)
     body, joints = load_body(client, build_human_urdf(body_dims, tmp_path))
     assert base_height_m(walking_joint_angles(0.3, 0.0), body_dims) == 0.0
     shins = [joints[JOINT_NAMES.index("knee_l")], joints[JOINT_NAMES.index("knee_r")]]

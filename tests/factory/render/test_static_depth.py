@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from shapely.geometry import Polygon
 
-from factory.config import HumansConfig
 from factory.render.camera import CameraSpec
+from factory.render.humans import HumansConfig
 from factory.render.static_depth import Prism, StaticDepth, scene_prisms
 from factory.render.static_prisms import body_prisms
 from factory.render.world import RenderOptions, World

@@ -13,9 +13,8 @@ import pybullet as pb
 import pytest
 
 from common.errors import InputFileError
-from factory.config import HumansConfig
 from factory.render.camera import CameraSpec
-from factory.render.humans import JOINT_NAMES
+from factory.render.humans import JOINT_NAMES, HumansConfig
 from factory.render.world import HumanPose, RenderOptions, World
 
 CAM = CameraSpec()
@@ -273,15 +272,13 @@ def test_fast_factory_frames_match_naive_frames_on_a_real_slice(factory_cfg) -> 
     sees 16.9 m sideways at 7 m depth, so there the analytic (infinite) ground reads a depth
     and the slab reads nothing: every other larger difference must be such a pixel.
     """
-    from omegaconf import OmegaConf
+    from dataclasses import replace
 
     from common.paths import resolve_data_root
-    from factory.render.camera import CameraSpec as Spec
     from factory.run.pipeline import build_population
     from factory.run.render_unit import UnitRenderer, WorldSpec
     from factory.run.units import WorkUnit
     from factory.scene.load import load_scene
-    from factory.sources.population import max_concurrent
 
     cfg = factory_cfg("+scene=hotel", "camera.width_px=160", "camera.height_px=120")
     scene = load_scene(cfg.scene, resolve_data_root(cfg.data_root))
@@ -297,11 +294,8 @@ def test_fast_factory_frames_match_naive_frames_on_a_real_slice(factory_cfg) -> 
     unit = WorkUnit(0, (viewer.key,), viewer.first_frame, viewer.first_frame + 39, 40)
 
     def frames(options: RenderOptions) -> np.ndarray:
-        spec = WorldSpec(
-            scene=scene.name, camera=Spec.from_config(cfg.camera), humans_cfg=OmegaConf.to_container(cfg.humans),
-            map_urdf=scene.map_urdf, ground_urdf=scene.ground_urdf, population=tuple(population),
-            max_humans=max_concurrent(population), rate_hz=cfg.rate_hz, png_compression=1, options=options,
-        )
+        spec = replace(WorldSpec.from_config(cfg, scene.name, scene.map_urdf, scene.ground_urdf, population),
+                       options=options)
         renderer = UnitRenderer(spec)
         try:
             out = renderer.render_frames(unit)

@@ -129,9 +129,11 @@ def test_missing_ray_says_how_to_install_it(monkeypatch) -> None:
 
 
 def test_bad_settings_name_the_key() -> None:
+    from dataclasses import asdict
+
     from omegaconf import OmegaConf
 
-    cfg = OmegaConf.create({"executor": "ray", "ray": OmegaConf.structured(RayConfig(address="auto", num_cpus=2))})
+    cfg = OmegaConf.create({"executor": "ray", "ray": asdict(RayConfig(address="auto", num_cpus=2))})
     with pytest.raises(ConfigError, match="ray.num_cpus"):
         validate_executor_config(cfg)
     cfg.executor = "dask"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +15,8 @@ from common.paths import resolve_data_root
 from factory.check.dataset import check_dataset
 from factory.dataset.manifest import read_manifest
 from factory.dataset.reader import iter_trajectories
-from factory.dataset.samples import PER_FRAME_FIELDS, SCALAR_FIELDS
+from factory.dataset.samples import META_EXT, PER_FRAME_FIELDS, SampleMeta
+from factory.dataset.shards import iter_raw_samples
 from factory.run.pipeline import build_population, run_factory
 from factory.scene.load import load_scene
 from tests.factory.conftest import with_scene, write_plain_scene
@@ -47,16 +49,25 @@ def test_shards_decode_with_every_field(hotel5: Path, factory_cfg) -> None:
     manifest = read_manifest(hotel5)
     assert manifest["totals"]["frames"] == expected_frames
     for traj in trajectories:
-        n = traj.meta["n_frames"]
-        assert set(SCALAR_FIELDS) | set(PER_FRAME_FIELDS) <= set(traj.meta)
+        n = traj.meta.n_frames
         assert traj.depth_mm.dtype == np.uint16 and traj.depth_mm.shape == (n, 48, 64)
-        assert all(len(traj.meta[f]) == n for f in PER_FRAME_FIELDS)
-        assert np.all(np.diff(traj.array("frame")) == 1)
+        assert all(getattr(traj.meta, f).shape == (n,) for f in PER_FRAME_FIELDS)
+        assert np.all(np.diff(traj.meta.frame) == 1)
         assert traj.depth_mm.max() <= 7000 and traj.depth_mm.min() > 0
-        p = traj.normalised_depth()
-        assert 0.0 <= p.min() and p.max() <= 1.0
-        np.testing.assert_allclose(traj.array("min_depth_m"), traj.depth_mm.reshape(n, -1).min(1) / 1000.0)
-        assert traj.meta["split"] in ("train", "test") and traj.meta["source"] == "real"
+        np.testing.assert_allclose(traj.meta.min_depth_m, traj.depth_mm.reshape(n, -1).min(1) / 1000.0)
+        assert traj.meta.split in ("train", "test") and traj.meta.source == "real"
+
+
+def test_meta_json_reencodes_to_the_same_bytes(hotel5: Path) -> None:
+    """SampleMeta reads and writes meta.json losslessly, in the one canonical form (sorted keys, compact)."""
+    shards = [hotel5 / s["name"] for s in read_manifest(hotel5)["shards"]]
+    metas = [raw.payloads[META_EXT] for shard in shards for raw in iter_raw_samples(shard)]
+    assert len(metas) == 5
+    for data in metas:
+        assert SampleMeta.from_json(data).to_json() == data
+        parsed = json.loads(data)
+        assert json.dumps(parsed, sort_keys=True, separators=(",", ":"), allow_nan=False).encode() == data
+        assert list(parsed) == sorted(SampleMeta.__dataclass_fields__), "exactly SampleMeta's fields"
 
 
 def test_plain_webdataset_reads_the_shards(hotel5: Path) -> None:
@@ -99,7 +110,7 @@ def test_walking_towards_someone_sees_them_get_nearer(tmp_path: Path, factory_cf
     _, h, w = traj.depth_mm.shape
     # Rows around the horizon, centre columns: the other body, never the ground (> 7 m there).
     ahead_m = traj.depth_mm[:, h // 2 - 2 : h // 2 + 3, w // 2 - 1 : w // 2 + 1].min(axis=(1, 2)) / 1000.0
-    gap = 2.0 - traj.array("x_m")
+    gap = 2.0 - traj.meta.x_m
     seen = gap < 6.5
     assert seen.sum() > 10
     assert np.all(np.diff(ahead_m[seen]) < 0), "the other pedestrian must get nearer every frame"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from factory.config import HumansConfig
+from factory.render.humans import HumansConfig
 from factory.run.units import longest_first, plan_units
 from factory.sources.population import pose_track
 from factory.sources.tracks import Track

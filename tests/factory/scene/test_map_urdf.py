@@ -21,14 +21,6 @@ from tests.factory.conftest import compose_factory
 HEIGHT_M = 2.0
 
 
-@pytest.fixture
-def client():
-    with quiet_fds():
-        cid = p.connect(p.DIRECT)
-    yield cid
-    p.disconnect(physicsClientId=cid)
-
-
 def _load(client: int, urdf: Path) -> int:
     with quiet_fds():
         return p.loadURDF(str(urdf), useFixedBase=True, physicsClientId=client)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import time
-from dataclasses import fields, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -16,16 +16,17 @@ from scipy import stats as scipy_stats
 
 from common.errors import ConfigError
 from common.paths import resolve_data_root
+from common.schemas import to_typed
 from crowd import OrcaParams, PathFollower
 from factory.check.dataset import check_dataset
-from factory.config import OrcaConfig
+from factory.config import SyntheticConfig
 from factory.dataset.reader import iter_trajectories
+from factory.render.humans import HumansConfig
 from factory.run.pipeline import build_population, run_factory
 from factory.scene.load import Scene, load_scene
 from factory.sources.population import split_of
 from factory.stats import min_pair_distance
 from factory.synthetic.agents import (
-    orca_params,
     population_spec,
     scene_planner,
     simulate_scene,
@@ -49,6 +50,21 @@ def config(scene: str, *overrides: str, agents: str = "synthetic") -> DictConfig
     return cfg
 
 
+def settings(cfg: DictConfig) -> SyntheticConfig:
+    return to_typed(SyntheticConfig, cfg.synthetic, "synthetic")
+
+
+def simulate(cfg: DictConfig, scene: Scene):
+    """``simulate_scene`` with the run's settings from a composed config."""
+    return simulate_scene(settings(cfg), scene, cfg.rate_hz, cfg.seed)
+
+
+def population(cfg: DictConfig, scene: Scene):
+    """``synthetic_population`` with the run's settings from a composed config."""
+    humans = to_typed(HumansConfig, cfg.humans, "humans")
+    return synthetic_population(settings(cfg), humans, scene, cfg.rate_hz, cfg.seed, cfg.test_fraction)
+
+
 @pytest.fixture(scope="module")
 def scenes() -> dict[str, Scene]:
     return {name: load_scene(config(name).scene, resolve_data_root(None)) for name in ("hotel", "eth")}
@@ -60,7 +76,7 @@ def simulated(scenes):
     out = {}
     for name, scene in scenes.items():
         cfg = config(name, "synthetic.trajectories=150")
-        out[name] = (cfg, *simulate_scene(cfg, scene))
+        out[name] = (cfg, *simulate(cfg, scene))
     return out
 
 
@@ -106,7 +122,7 @@ def test_dense_crowd_never_overlaps_thanks_to_the_contact_guard(scenes) -> None:
     # 30 agents at once on the hotel sidewalk: ORCA's infeasible fallback alone lets pairs overlap
     # (0.366 m measured without the guard), the guard holds those steps.
     cfg = config("hotel", "synthetic.trajectories=150", "synthetic.target_agents=30", "synthetic.lanes=1")
-    records, summary = simulate_scene(cfg, scenes["hotel"])
+    records, summary = simulate(cfg, scenes["hotel"])
     frames, xy = flat(records)
     closest, contacts = min_pair_distance(frames, xy, 2 * cfg.synthetic.orca.radius_m - CONTACT_SLACK_M)
     assert contacts == 0 and summary.held > 0, "the guard was needed, and it held"
@@ -115,11 +131,10 @@ def test_dense_crowd_never_overlaps_thanks_to_the_contact_guard(scenes) -> None:
 
 def bare_simulation(scene: Scene, *overrides: str) -> CrowdSimulation:
     cfg = config(scene.name, *overrides)
-    params = orca_params(cfg.synthetic.orca)
+    syn = settings(cfg)
     rng, noise_seed = simulation_seeds(cfg.seed, scene.name)
-    planner = scene_planner(scene, cfg.synthetic, params.radius_m)
-    spec = population_spec(cfg.synthetic, cfg.rate_hz)
-    return CrowdSimulation(spec, planner, walking_obstacles(scene), params, rng, noise_seed)
+    return CrowdSimulation(population_spec(syn, cfg.rate_hz), scene_planner(scene, syn), walking_obstacles(scene),
+                           syn.orca, rng, noise_seed)
 
 
 def test_stuck_agent_replans_from_where_it_is(scenes) -> None:
@@ -158,7 +173,7 @@ def test_population_keeps_the_target_count_and_spawns_apart(scenes, simulated) -
     target = cfg.synthetic.target_agents
     assert np.bincount(frames).max() <= target, "lanes are laid end to end: never more than the target at once"
     cfg = config("hotel", "synthetic.trajectories=80", "synthetic.lanes=1")
-    records, _ = simulate_scene(cfg, scenes["hotel"])
+    records, _ = simulate(cfg, scenes["hotel"])
     frames, xy = flat(records)
     counts = np.bincount(frames)
     spawning = counts[: max(r.frames[0] for r in records)]
@@ -173,7 +188,7 @@ def test_population_keeps_the_target_count_and_spawns_apart(scenes, simulated) -
 
 
 def test_same_seed_same_tracks_and_the_seed_matters(scenes) -> None:
-    runs = [simulate_scene(config("hotel", "synthetic.trajectories=30", f"seed={s}"), scenes["hotel"])[0]
+    runs = [simulate(config("hotel", "synthetic.trajectories=30", f"seed={s}"), scenes["hotel"])[0]
             for s in (3, 3, 4)]
     a, b, c = ([np.vstack([r.positions_m for r in run]) for run in runs])
     assert np.array_equal(a, b)
@@ -183,7 +198,7 @@ def test_same_seed_same_tracks_and_the_seed_matters(scenes) -> None:
 
 def test_posed_tracks_are_stored_like_real_ones(scenes) -> None:
     cfg = config("hotel", "synthetic.trajectories=20", "test_fraction=0.3")
-    posed = synthetic_population(cfg, scenes["hotel"])
+    posed = population(cfg, scenes["hotel"])
     assert [p.track.ped_id for p in posed] == list(range(20))
     for p in posed:
         track = p.track
@@ -206,7 +221,7 @@ def test_planner_goes_around_the_hotel_bench_and_the_eth_walls(scenes) -> None:
     }
     for name, (start, goal) in cases.items():
         scene = scenes[name]
-        planner = scene_planner(scene, cfg.synthetic, cfg.synthetic.orca.radius_m)
+        planner = scene_planner(scene, settings(cfg))
         path = planner.plan(np.array(start), np.array(goal))
         line, blocked = shapely.LineString(path), blocked_union(scene)
         assert shapely.LineString([start, goal]).intersects(blocked), f"{name}: the straight line is blocked"
@@ -234,7 +249,7 @@ def test_mixed_agents_avoid_the_replayed_pedestrians(scenes) -> None:
     # Blind counterfactual: the same kind of agents simulated without the replay, overlaid on it.
     with open_dict(cfg):
         cfg.agents, cfg.synthetic.lanes = "synthetic", 1
-    blind = [_shifted(p, first) for p in synthetic_population(cfg, scenes["hotel"])]
+    blind = [_shifted(p, first) for p in population(cfg, scenes["hotel"])]
     assert _contacts(blind, real, limit)[0] > 30, "blind agents walk into them"
 
 
@@ -273,10 +288,11 @@ def test_speeds_follow_the_truncated_normal() -> None:
     np.testing.assert_array_equal(speeds, dist.sample(np.random.default_rng(0), 20000))
 
 
-def test_orca_node_mirrors_orca_params_and_bad_values_name_their_key(scenes) -> None:
-    assert [f.name for f in fields(OrcaConfig)] == [f.name for f in fields(OrcaParams)]
-    cfg = config("hotel", "humans.body_radius_m=0.25", "synthetic.speed_max_mps=1.9")
-    assert cfg.synthetic.orca.radius_m == 0.25 and cfg.synthetic.orca.max_speed_mps == 1.9
+def test_orca_node_is_orca_params_and_bad_values_name_their_key(scenes) -> None:
+    # OrcaParams holds the defaults; the YAML only ties the radius and the speed limit to other keys.
+    assert settings(config("hotel")).orca == replace(OrcaParams(), radius_m=0.2, max_speed_mps=2.2)
+    cfg = config("hotel", "humans.body_radius_m=0.25", "synthetic.speed_max_mps=1.9", "synthetic.orca.max_neighbors=3")
+    assert settings(cfg).orca == replace(OrcaParams(), radius_m=0.25, max_speed_mps=1.9, max_neighbors=3)
     for override, key in (
         ("synthetic.target_agents=0", "synthetic.target_agents"),
         ("synthetic.orca.time_horizon_s=0", "synthetic.orca.time_horizon_s"),
@@ -285,7 +301,7 @@ def test_orca_node_mirrors_orca_params_and_bad_values_name_their_key(scenes) -> 
         ("synthetic.min_start_goal_m=200", "synthetic.min_start_goal_m"),
     ):
         with pytest.raises(ConfigError) as err:
-            simulate_scene(config("hotel", "synthetic.trajectories=2", override), scenes["hotel"])
+            simulate(config("hotel", "synthetic.trajectories=2", override), scenes["hotel"])
         assert err.value.key == key, (override, str(err.value))
 
 
@@ -306,9 +322,9 @@ def test_factory_run_renders_synthetic_agents_identically_with_one_or_two_worker
     report = check_dataset(one.out_dir)
     assert report.ok, report.text()
     trajectories = list(iter_trajectories(one.out_dir))
-    assert {t.meta["source"] for t in trajectories} == {"synthetic"}
-    assert all(t.meta["outcome"] in ("goal", "timeout") for t in trajectories)
-    assert all(t.meta["n_frames"] == t.depth_mm.shape[0] for t in trajectories)
+    assert {t.meta.source for t in trajectories} == {"synthetic"}
+    assert all(t.meta.outcome in ("goal", "timeout") for t in trajectories)
+    assert all(t.meta.n_frames == t.depth_mm.shape[0] for t in trajectories)
     two = run(2, "two")
     assert _digests(two.out_dir) == _digests(one.out_dir) and _digests(one.out_dir)
 
@@ -318,7 +334,7 @@ def test_three_thousand_eth_agents_meet_the_quality_bar(scenes) -> None:
     """The issue's scale (half of the 6,000): >= 99 % at the goal, no penetration, no contact."""
     cfg = config("eth", "synthetic.trajectories=3000")
     started = time.process_time()
-    records, summary = simulate_scene(cfg, scenes["eth"])
+    records, summary = simulate(cfg, scenes["eth"])
     logging.getLogger(__name__).warning("3000 eth agents simulated in %.1f CPU s: %s",
                                         time.process_time() - started, summary.text())
     assert sum(r.outcome == "goal" for r in records) >= 0.99 * 3000

@@ -1,0 +1,74 @@
+"""Config schemas that are also the typed objects code receives: frozen dataclasses through Hydra.
+
+A config group's schema is a dataclass holding the group's defaults (``conf/README.md``); where
+the values cross a boundary (into a worker, a simulator) it is frozen, so the code on the other
+side gets the same class Hydra checked, with its ``__post_init__`` checks run, and never a dict
+read with ``.get(key, default)``.
+
+OmegaConf marks the node of a frozen dataclass read-only, which would refuse every YAML value and
+command-line override of it. :func:`schema_node` is the node to store in Hydra's ConfigStore
+instead: the same typed, closed node (a misspelt key still fails at compose time) without that
+flag. :func:`to_typed` turns a composed node back into the dataclass.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+from omegaconf import Container, DictConfig, ListConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from common.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _editable(node: Container) -> None:
+    node._set_flag("readonly", None)
+    children = node.keys() if isinstance(node, DictConfig) else range(len(node)) if isinstance(node, ListConfig) else ()
+    for key in children:
+        child = node._get_node(key)
+        if isinstance(child, Container):
+            _editable(child)
+
+
+def schema_node(schema: type) -> DictConfig:
+    """The structured config of ``schema`` (a dataclass), editable even where it is frozen.
+
+    Store this in the ConfigStore in place of the class: ``store(group=..., name="schema",
+    node=schema_node(HumansConfig))``.
+    """
+    node = OmegaConf.structured(schema)
+    _editable(node)
+    return node
+
+
+def to_typed(schema: type[T], node: Any, key: str) -> T:
+    """``node`` (a composed config node, a plain mapping, or already a ``schema``) as a ``schema`` object.
+
+    Interpolations are resolved where ``node`` sits in its config; the values are checked against
+    ``schema`` (unknown keys, types, missing values) and then by the dataclass's own checks.
+
+    Args:
+        schema: the dataclass.
+        node: its values.
+        key: where ``node`` sits in the config (``"synthetic"``), for error messages.
+
+    Raises:
+        ConfigError: naming the first bad key (``synthetic.orca.radius_m``).
+    """
+    if isinstance(node, schema):
+        return node
+    try:
+        values = OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
+        if not isinstance(values, Mapping):
+            raise ConfigError(key, f"must be a mapping of {schema.__name__} fields, got {type(values).__name__}")
+        return OmegaConf.to_object(OmegaConf.merge(schema_node(schema), values))
+    except OmegaConfBaseException as exc:
+        where = f"{key}.{exc.full_key}" if getattr(exc, "full_key", None) else key
+        raise ConfigError(where, str(exc).splitlines()[0]) from None
+    except ConfigError as exc:
+        if exc.key == key or exc.key.startswith(f"{key}."):
+            raise
+        raise ConfigError(f"{key}.{exc.key}", exc.problem) from None
