@@ -47,12 +47,13 @@ def compose_config(config_name: str, overrides: Sequence[str] = ()) -> DictConfi
 
 def resolve_data_root(setting: Optional[str]) -> Path:
     """The dataset root: ``data_root`` if set (its YAML default is ``$SOCNAV_DATA_ROOT``), else
+    ``$SOCNAV_DATA_ROOT`` (for callers without a composed config, e.g. ``factory.stats``), else
     ../shared/data next to the checkout.
 
     Raises:
         ConfigError: the directory does not exist.
     """
-    root = Path(setting or DEFAULT_DATA_ROOT).expanduser().resolve()
+    root = Path(setting or os.environ.get(DATA_ROOT_ENV) or DEFAULT_DATA_ROOT).expanduser().resolve()
     if not root.is_dir():
         hint = f" (set data_root=... or ${DATA_ROOT_ENV})" if not setting else ""
         raise ConfigError("data_root", f"dataset root {root} does not exist{hint}")

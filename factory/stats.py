@@ -267,7 +267,7 @@ def load_dataset(path: str | Path, source: str | None = None, data_root: str | N
     """One set per source present in a factory dataset (``source`` keeps only that one), by ped id.
 
     The scene's obstacles are read from the raw data the dataset was made from (its manifest's
-    config), under ``data_root`` if given, else the recorded one.
+    config), under ``data_root`` if given (else :func:`common.paths.resolve_data_root`'s default).
 
     Raises:
         FactoryError: not a finished dataset, or its scene's inputs are missing.
@@ -275,7 +275,7 @@ def load_dataset(path: str | Path, source: str | None = None, data_root: str | N
     root = dataset_dir(path)
     cfg = OmegaConf.create(read_manifest(root)["config"])
     humans = to_typed(HumansConfig, cfg.humans, "humans")
-    blocked = scene_blocked(cfg.scene, resolve_data_root(data_root or cfg.get("data_root")))
+    blocked = scene_blocked(cfg.scene, resolve_data_root(data_root))
     sets = []
     for src in ("real", "synthetic"):
         if source not in (None, src):

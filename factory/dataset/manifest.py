@@ -37,7 +37,14 @@ FORMAT_VERSION: Final = 1
 @lru_cache(maxsize=1)
 def code_version() -> str:
     """Git commit of the checkout, plus ``-dirty-<hash of the uncommitted diff>`` if it has changes
-    (so two different uncommitted states never look alike), else the package version."""
+    (so two different uncommitted states never look alike), else the package version.
+
+    Only a checkout of this project is asked (``REPO_ROOT/.git``: a directory, or a worktree's
+    file): an installed package's ``REPO_ROOT`` is site-packages, which may sit inside some other
+    git repository whose commit says nothing about this code.
+    """
+    if not (REPO_ROOT / ".git").exists():
+        return _package_version()
     try:
         git = ["git", "-C", str(REPO_ROOT)]
         commit = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
@@ -46,12 +53,16 @@ def code_version() -> str:
             return commit
         return f"{commit}-dirty-{hashlib.sha256(diff).hexdigest()[:12]}"
     except (OSError, subprocess.CalledProcessError):
-        from importlib.metadata import PackageNotFoundError, version
+        return _package_version()
 
-        try:
-            return version("socnav-factory")
-        except PackageNotFoundError:
-            return "unknown"
+
+def _package_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("socnav-factory")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def totals(shards: Iterable[dict[str, Any]]) -> dict[str, Any]:
