@@ -254,5 +254,5 @@ def validate_factory_config(cfg: FactoryConfig) -> None:
     validate_executor_config(cfg)
     if is_remote(cfg.out_dir):
         check_url(cfg.out_dir, "out_dir")
-    _check(not is_remote(cfg.get("staging_dir")), "staging_dir", "must be a local directory (it is where a remote "
+    _check(not is_remote(cfg.staging_dir), "staging_dir", "must be a local directory (it is where a remote "
            "out_dir is rendered before it is published)")

@@ -25,14 +25,18 @@ This module is pure maths (no PyBullet import); :mod:`factory.render.world` does
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
 from common.errors import ConfigError
 from common.schemas import to_typed
+
+if TYPE_CHECKING:
+    from omegaconf import DictConfig
 
 MM_PER_M: Final = 1000.0  # depth is stored as uint16 millimetres
 MAX_RANGE_LIMIT_M: Final = 65.535  # the largest depth uint16 millimetres hold
@@ -65,7 +69,7 @@ class PixelWindow:
         return self.width_px * self.height_px
 
 
-def validate_camera(cam: Any) -> None:
+def validate_camera(cam: CameraSpec) -> None:
     """Check camera values (a :class:`CameraSpec` or a ``camera`` node); raises ConfigError naming the first bad key."""
     checks = (
         (cam.width_px > 0, "width_px", f"must be > 0, got {cam.width_px}"),
@@ -106,7 +110,7 @@ class CameraSpec:
         validate_camera(self)
 
     @classmethod
-    def from_config(cls, cfg: Any) -> CameraSpec:
+    def from_config(cls, cfg: DictConfig | Mapping[str, Any]) -> CameraSpec:
         """The ``camera`` node of a composed config (or a mapping of these fields) as a spec.
 
         Raises:
@@ -114,7 +118,9 @@ class CameraSpec:
         """
         return to_typed(cls, cfg, "camera")
 
-    def in_view(self, forward_m: Any, left_m: Any, radius_m: float) -> Any:
+    def in_view(
+        self, forward_m: float | np.ndarray, left_m: float | np.ndarray, radius_m: float
+    ) -> bool | np.ndarray:
         """Whether circles meet the horizontal view frustum (near/far planes and the side planes).
 
         A circle of radius ``r`` at camera coordinates (``forward``, ``left``) is out of view if its

@@ -173,7 +173,7 @@ def run_factory(cfg: DictConfig) -> FactoryReport:
     report = FactoryReport(out_dir=target, state="", skipped=skipped, outside_map=outside)
     if not is_remote(target):
         return _make_dataset(cfg, scene, world, units, target, fingerprint, report, started)
-    staging = staging_dir(cfg.get("staging_dir"), target)
+    staging = staging_dir(cfg.staging_dir, target)
     if prepare_remote(target, fingerprint, cfg.overwrite) is OutDirState.COMPLETE:
         finish_complete(target, staging)
         report.state = "already complete"

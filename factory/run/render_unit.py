@@ -13,12 +13,11 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from common.schemas import to_typed
-from factory.config import FactoryConfig
 from factory.dataset.samples import SCHEMA_VERSION, SampleMeta, encode_sample
 from factory.dataset.shards import ShardFile, write_atomic
 from factory.render.camera import CameraSpec, depth_to_mm
@@ -26,6 +25,9 @@ from factory.render.humans import HumansConfig
 from factory.render.world import HumanPose, RenderOptions, World
 from factory.run.units import WorkUnit
 from factory.sources.population import PosedTrack, max_concurrent
+
+if TYPE_CHECKING:
+    from factory.config import FactoryConfig
 
 log = logging.getLogger(__name__)
 

@@ -32,7 +32,7 @@ class Homography:
     """
 
     matrix: np.ndarray
-    pixel_order: PixelOrder = "col_row"
+    pixel_order: PixelOrder  # scene.pixel_order
     source: str = "<memory>"
 
     def pixels_to_world(self, cols_rows: np.ndarray) -> np.ndarray:
@@ -60,7 +60,7 @@ def _apply(matrix: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return homog[:, :2] / homog[:, 2:3]
 
 
-def load_homography(path: str | Path, pixel_order: PixelOrder = "col_row") -> Homography:
+def load_homography(path: str | Path, pixel_order: PixelOrder) -> Homography:
     """Read a whitespace-separated 3x3 ``H.txt``.
 
     Raises:

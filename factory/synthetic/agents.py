@@ -24,15 +24,13 @@ from __future__ import annotations
 import logging
 import zlib
 from collections.abc import Sequence
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 
 from common.errors import ConfigError
 from crowd import GridPlanner, PlanningError
-from factory.config import SyntheticConfig
 from factory.dataset.samples import sample_key
-from factory.render.humans import HumansConfig
 from factory.scene.geometry import walking_footprints
 from factory.scene.load import Scene
 from factory.sources.population import PosedTrack, pose_track, split_of
@@ -46,6 +44,10 @@ from factory.synthetic.spec import (
     SpeedDistribution,
     check_population_spec,
 )
+
+if TYPE_CHECKING:
+    from factory.config import SyntheticConfig
+    from factory.render.humans import HumansConfig
 
 log = logging.getLogger(__name__)
 
