@@ -24,8 +24,8 @@ import pytest
 
 from common.errors import InputFileError
 from common.paths import REPO_ROOT
-from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset
 from factory.check import sample as sample_rules
+from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset
 from factory.check.report import CheckReport
 from factory.dataset.manifest import MANIFEST_NAME, read_manifest
 from factory.dataset.samples import SCALAR_FIELDS
