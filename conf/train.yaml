@@ -11,42 +11,25 @@ defaults:
   - preset: cpu
   - experiment: null
 
-seed: 0               # same for every experiment of a sweep, so ablations differ only in what they ablate
-device: auto          # auto (CUDA if available) | cpu | cuda | cuda:N
-amp: auto             # mixed precision: auto = on for CUDA only
-threads: null         # torch threads per process; null = usable cores / processes on this node
-resume: null          # null/auto: a run dir holding this config's run resumes it | PATH: start a fresh run dir from it
-overwrite: false      # true: replace the training run in this run dir (another config is refused otherwise)
-stop_after_epochs: null  # end this invocation after N epochs (e.g. a cluster time slice); the same command continues
-log_every: 20         # optimiser steps between TensorBoard step scalars
-progress: true
-out_dir: null         # null = Hydra's run / sweep job dir
+# Top-level keys (seed, device, amp, threads, resume, overwrite, stop_after_epochs, log_every, progress,
+# out_dir) and the groups model/, data/, loss/ and optim keep their defaults in their schemas
+# (train/config.py: TrainConfig, ModelConfig, DataConfig, LossConfig, OptimConfig); this file holds
+# what only the stages have: their datasets, source, epochs and learning rates (conf/README.md).
 
 # Paper: pre-train 15 epochs on synthetic trajectories (Adam, lr 1e-3), fine-tune 10 epochs on the
 # BIWI re-creations (Adam, lr 1e-4). Dataset dirs are relative to data.root (factory default
 # out_dir names: outputs/datasets/<scene>-<agents>); missing ones are skipped with a warning.
 stages:
   pretrain:
-    enabled: true
     datasets: [hotel-synthetic, eth-synthetic]
     source: synthetic
-    scenes: null
-    fraction: 1.0
     epochs: 15
     lr: 0.001
   finetune:
-    enabled: true
     datasets: [hotel-real, eth-real]
     source: real
-    scenes: null
-    fraction: 1.0
     epochs: 10
     lr: 0.0001
-
-optim:
-  betas: [0.9, 0.999]
-  weight_decay: 0.0
-  grad_clip_norm: 1.0
 
 hydra:
   run:

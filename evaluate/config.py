@@ -23,9 +23,10 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig
 
 from common.errors import ConfigError
+from common.schemas import schema_node
 from evaluate.policies.base import PlannerConfig
 from evaluate.policies.registry import PolicyConfig, policy_schemas
-from factory.config import CameraConfig, HumansConfig, validate_camera
+from factory.config import CameraSpec, HumansConfig, validate_camera
 from factory.config import register_configs as register_factory_configs
 
 
@@ -85,7 +86,7 @@ class EvaluateConfig:
     """Top-level ``python -m evaluate.run`` config."""
 
     datasets: DatasetsConfig = field(default_factory=DatasetsConfig)
-    camera: CameraConfig = field(default_factory=CameraConfig)
+    camera: CameraSpec = field(default_factory=CameraSpec)
     humans: HumansConfig = field(default_factory=HumansConfig)
     episodes: EpisodesConfig = field(default_factory=EpisodesConfig)
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
@@ -104,7 +105,7 @@ def register_configs() -> None:
     """Register the evaluate schema, every policy schema and the factory group schemas (idempotent)."""
     register_factory_configs()
     store = ConfigStore.instance()
-    store.store(name="evaluate_schema", node=EvaluateConfig)
+    store.store(name="evaluate_schema", node=schema_node(EvaluateConfig))  # frozen camera, humans
     for name, schema in policy_schemas().items():
         store.store(group="policy_schema", name=name, node=schema)
 

@@ -29,11 +29,11 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from common.errors import ConfigError, InputFileError
+from common.hashing import sha256_file
 from common.storage import Location, is_file, join
 from factory.config import SceneConfig
 from factory.dataset.manifest import MANIFEST_NAME, read_manifest
 from factory.dataset.reader import select_shards
-from factory.dataset.shards import sha256_file
 from factory.run.pipeline import build_population
 from factory.scene.load import Scene, load_scene
 from factory.sources.population import PosedTrack

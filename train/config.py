@@ -1,7 +1,9 @@
 """Typed schemas for the trainer's Hydra config (a misspelt key fails at compose time).
 
 Groups ``model``, ``data`` and ``loss`` each have a dataclass here, registered in Hydra's
-ConfigStore as ``<group>/schema`` and extended by the YAML options under ``conf/``; presets
+ConfigStore as ``<group>/schema`` and extended by the YAML options under ``conf/``. Every default
+lives here, once (the YAML options only select their schema), except each stage's datasets, source,
+epochs and learning rate, which only ``conf/train.yaml`` gives (``MISSING`` here; conf/README.md); presets
 (``conf/preset/``) and ablations (``conf/experiment/``) are ``# @package _global_`` overlays checked
 against :class:`TrainConfig`. :func:`validate_train_config` checks values and raises
 :class:`~common.errors.ConfigError` naming the key.
@@ -13,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Final, Optional
 
 from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING
 
 from common.errors import ConfigError
 
@@ -77,16 +80,17 @@ class LossConfig:
 
 @dataclass
 class StageConfig:
-    """One training stage (pre-training on synthetic, fine-tuning on real)."""
+    """One training stage (pre-training on synthetic, fine-tuning on real). ``datasets``, ``source``,
+    ``epochs`` and ``lr`` are each stage's own: they live in conf/train.yaml (``MISSING`` here)."""
 
+    datasets: list[str] = MISSING  # dataset dirs, absolute or relative to data.root
+    source: Optional[str] = MISSING  # manifest filter: real | synthetic | None (any)
+    epochs: int = MISSING
+    lr: float = MISSING
     enabled: bool = True
-    datasets: list[str] = field(default_factory=list)  # dataset dirs, absolute or relative to data.root
-    source: Optional[str] = None  # manifest filter: real | synthetic | None (any)
     scenes: Optional[list[str]] = None  # manifest filter; None = every scene
     fraction: float = 1.0  # share of the (non-validation) trajectories used, chosen by key hash
     max_trajectories: Optional[int] = None  # budget: a fixed key-hash subset of the train split (None = all)
-    epochs: int = 1
-    lr: float = 1e-3
 
 
 @dataclass

@@ -36,7 +36,8 @@ POS_GOAL_FEATURES = 4  # (x, y, Gx, Gy), normalised (train.inputs.PositionNormal
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """Everything needed to rebuild the network (stored in checkpoints as a plain dict).
+    """Everything needed to rebuild the network (stored in checkpoints as a plain dict); no defaults:
+    a run's sizes come from the ``model`` config (``train.config.ModelConfig``), via :meth:`from_config`.
 
     Attributes:
         frames: T, history length the model is trained with.
@@ -53,17 +54,17 @@ class ModelSpec:
     frames: int
     in_height_px: int
     in_width_px: int
-    conv_channels: tuple[int, ...] = (16, 32, 64, 64)
-    conv_kernels: tuple[int, ...] = (5, 3, 3, 3)
-    conv_strides: tuple[int, ...] = (2, 2, 2, 2)
-    pool_grid: tuple[int, int] = (4, 5)
-    frame_mlp: tuple[int, ...] = (256,)
-    pos_mlp: tuple[int, ...] = (64, 64)
-    lstm_hidden: int = 256
-    lstm_layers: int = 2
-    velocity_mlp: tuple[int, ...] = (128,)
-    depth_head: bool = True
-    decoder_channels: tuple[int, ...] = (64, 32, 16)
+    conv_channels: tuple[int, ...]
+    conv_kernels: tuple[int, ...]
+    conv_strides: tuple[int, ...]
+    pool_grid: tuple[int, int]
+    frame_mlp: tuple[int, ...]
+    pos_mlp: tuple[int, ...]
+    lstm_hidden: int
+    lstm_layers: int
+    velocity_mlp: tuple[int, ...]
+    depth_head: bool
+    decoder_channels: tuple[int, ...]
 
     @classmethod
     def from_config(cls, model_cfg: Any, frames: int, in_hw: tuple[int, int]) -> ModelSpec:

@@ -73,21 +73,21 @@ def trajectory_arrays(
 ) -> TrajectoryArrays:
     """Decode-side preparation: normalise depth and downscale it; coordinate features and targets."""
     meta = traj.meta
-    d_max = float(meta["max_range_m"])
+    d_max = float(meta.max_range_m)
     p = downscale_depth(depth_mm_to_p(traj.depth_mm, d_max), input_hw, pool)
-    xy = np.stack([traj.array("x_m"), traj.array("y_m")], axis=-1)
-    goal = np.asarray(meta["goal_m"])
-    velocity = np.stack([traj.array("vx_mps"), traj.array("vy_mps")], axis=-1)
+    xy = np.stack([meta.x_m, meta.y_m], axis=-1)
+    goal = np.asarray(meta.goal_m)
+    velocity = np.stack([meta.vx_mps, meta.vy_mps], axis=-1)
     next_velocity = np.concatenate([velocity[1:], np.zeros((1, 2))])  # row t: v_{t+1}
     if coordinates == "ego":
-        heading = traj.array("heading_rad").astype(np.float64)
+        heading = np.asarray(meta.heading_rad, dtype=np.float64)
         features, targets = ego_features(xy, heading, goal), rotate(next_velocity, -heading)
     else:
         features, targets = normaliser.features(xy, goal), next_velocity
-    min_p = np.minimum(traj.array("min_depth_m") / d_max, 1.0).astype(np.float32)
+    min_p = np.minimum(meta.min_depth_m / d_max, 1.0).astype(np.float32)
     return TrajectoryArrays(
         key=traj.key, p=np.ascontiguousarray(p), features=features, targets_mps=targets.astype(np.float32),
-        min_p=min_p, frame=traj.array("frame").astype(np.int64),
+        min_p=min_p, frame=meta.frame.astype(np.int64),
     )
 
 

@@ -27,7 +27,7 @@ def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames:
     spec = ModelSpec(
         frames=frames, in_height_px=height_px // 2, in_width_px=width_px // 2, conv_channels=(4, 8),
         conv_kernels=(3, 3), conv_strides=(2, 2), pool_grid=(2, 2), frame_mlp=(16,), pos_mlp=(8, 8),
-        lstm_hidden=16, lstm_layers=1, velocity_mlp=(8,), depth_head=False,
+        lstm_hidden=16, lstm_layers=1, velocity_mlp=(8,), depth_head=False, decoder_channels=(4,),
     )
     inputs = PolicyInputs(frames=frames, input_height_px=spec.in_height_px, input_width_px=spec.in_width_px,
                           native_height_px=height_px, native_width_px=width_px, max_range_m=7.0, pool="mean",
@@ -40,7 +40,7 @@ def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames:
 
 def trained_on(dataset: Path, stage: str = "finetune", split: str = "train", split_seed: int = 0):
     """What a checkpoint records of training on ``dataset`` (as ``train.setup.RunData.seen`` builds it)."""
-    from factory.dataset.shards import sha256_file
+    from common.hashing import sha256_file
     from train.checkpoint import SeenDataset
 
     return SeenDataset(stage=stage, location=str(dataset), manifest_sha256=sha256_file(dataset / "manifest.json"),

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from omegaconf import OmegaConf
 
+from train.config import ModelConfig
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
 from train.inputs import PositionNormaliser
 from train.loss import deepsocnav_loss
@@ -15,7 +17,7 @@ from train.setup import index_run, model_spec
 
 @pytest.mark.parametrize("hw", [(60, 80), (24, 32), (13, 17)])
 def test_outputs_have_the_input_resolution(hw: tuple[int, int]) -> None:
-    model = DeepSocNav(ModelSpec(frames=4, in_height_px=hw[0], in_width_px=hw[1]))
+    model = DeepSocNav(ModelSpec.from_config(OmegaConf.structured(ModelConfig), frames=4, in_hw=hw))  # default sizes
     out = model(torch.rand(2, 4, *hw), torch.rand(2, 4, 4))
     assert out["velocity"].shape == (2, 2)
     assert out["next_depth"].shape == (2, *hw)
@@ -121,8 +123,8 @@ def test_shared_frame_training_step_equals_the_plain_one(train_cfg, depth_reduct
 
 def test_checkpoints_of_the_first_decoder_layout_still_load() -> None:
     spec = ModelSpec(frames=2, in_height_px=12, in_width_px=16, conv_channels=(4,), conv_kernels=(3,), conv_strides=(2,),
-                     pool_grid=(2, 2), frame_mlp=(8,), pos_mlp=(4,), lstm_hidden=8, velocity_mlp=(4,),
-                     decoder_channels=(4, 2))
+                     pool_grid=(2, 2), frame_mlp=(8,), pos_mlp=(4,), lstm_hidden=8, lstm_layers=1, velocity_mlp=(4,),
+                     depth_head=True, decoder_channels=(4, 2))
     model = DeepSocNav(spec)
     old = {k.replace("depth_head.stages.1.", "depth_head.stages.4.").replace("depth_head.stages.0.",
                                                                             "depth_head.stages.1."): v

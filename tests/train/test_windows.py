@@ -141,14 +141,14 @@ def test_pipeline_matches_the_factory_reader(tiny_root: Path) -> None:
     """Windows carry exactly the factory reader's normalised frames (downscaled by 2 here)."""
     refs, _ = scan_datasets([tiny_root / "tiny-real"], source="real", scenes=None)
     normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
-    traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta["ped_id"] == 5)
+    traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta.ped_id == 5)
     arrays = trajectory_arrays(traj, normaliser, (12, 16), "mean")
-    p = traj.normalised_depth()
+    p = traj.depth_mm.astype(np.float32) / np.float32(traj.meta.max_range_m * 1000.0)  # the README's p
     np.testing.assert_allclose(arrays.p, p.reshape(-1, 12, 2, 16, 2).mean(axis=(2, 4)), atol=1e-6)
-    assert arrays.min_p.tolist() == pytest.approx((traj.array("min_depth_m") / 7.0).tolist())
+    assert arrays.min_p.tolist() == pytest.approx((traj.meta.min_depth_m / 7.0).tolist())
     w = make_window(arrays, 4, 3)
-    np.testing.assert_allclose(w["pos_goal"][-1, :2], normaliser.normalise([traj.meta["x_m"][4], traj.meta["y_m"][4]]))
-    np.testing.assert_allclose(w["pos_goal"][-1, 2:], normaliser.normalise(traj.meta["goal_m"]))
+    np.testing.assert_allclose(w["pos_goal"][-1, :2], normaliser.normalise([traj.meta.x_m[4], traj.meta.y_m[4]]))
+    np.testing.assert_allclose(w["pos_goal"][-1, 2:], normaliser.normalise(traj.meta.goal_m))
 
 
 def test_refs_know_their_shard_and_extent(tiny_root: Path) -> None:
@@ -185,7 +185,7 @@ def test_ego_coordinates_turn_goal_and_target_into_the_heading_frame(tiny_root: 
     heading frame of t. Rotating back gives the world values exactly."""
     refs, _ = scan_datasets([tiny_root / "tiny-real"], source="real", scenes=None)
     normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
-    traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta["ped_id"] == 5)
+    traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta.ped_id == 5)
     world = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean")
     ego = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean", coordinates="ego")
     np.testing.assert_array_equal(ego.p, world.p)
@@ -194,6 +194,6 @@ def test_ego_coordinates_turn_goal_and_target_into_the_heading_frame(tiny_root: 
         turn = np.array([[np.cos(heading), -np.sin(heading)], [np.sin(heading), np.cos(heading)]])
         np.testing.assert_allclose(turn @ ego.targets_mps[t], velocity_of(5, t + 1), rtol=1e-5, atol=1e-6)
         np.testing.assert_allclose(world.targets_mps[t], velocity_of(5, t + 1), rtol=1e-6)
-        offset = np.subtract(traj.meta["goal_m"], [traj.meta["x_m"][t], traj.meta["y_m"][t]])
+        offset = np.subtract(traj.meta.goal_m, [traj.meta.x_m[t], traj.meta.y_m[t]])
         np.testing.assert_allclose(turn @ (10.0 * ego.features[t, :2]), offset, rtol=1e-5, atol=1e-5)
         np.testing.assert_allclose(ego.features[t, 2:], offset / np.linalg.norm(offset) @ turn, rtol=1e-5, atol=1e-6)
