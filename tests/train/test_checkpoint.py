@@ -168,3 +168,28 @@ def test_ego_features_are_the_goal_seen_from_the_agent() -> None:
     np.testing.assert_allclose(ahead[0], [0.5, 0.0, 1.0, 0.0], atol=1e-6)
     left = ego_features(np.array([[1.0, 1.0]]), np.array([0.0]), np.array([1.0, 3.0]))  # facing +x, goal on the left
     np.testing.assert_allclose(left[0], [0.0, 0.2, 0.0, 1.0], atol=1e-6)
+
+
+def test_an_exported_policy_acts_exactly_like_its_checkpoint(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    model, opt = _trained(3)
+    save_checkpoint(tmp_path / "full.pt", _record(model, opt))
+    done = subprocess.run([sys.executable, "-m", "train.export", str(tmp_path / "full.pt"), str(tmp_path / "small.pt")],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    small = read_checkpoint(tmp_path / "small.pt")
+    assert not small.model_spec.depth_head and small.optimizer is None and small.seen == SEEN
+    assert not any(k.startswith("depth_head.") for k in small.model)
+    assert (tmp_path / "small.pt").stat().st_size < (tmp_path / "full.pt").stat().st_size
+    full_policy, small_policy = DeepSocNavPolicy.load(tmp_path / "full.pt"), DeepSocNavPolicy.load(tmp_path / "small.pt")
+    rng = np.random.default_rng(3)
+    for k in range(4):
+        frame = full_policy.prepare_depth(rng.integers(300, 7000, size=(24, 32)).astype(np.uint16))
+        xy = np.array([0.1 * k, 0.0])
+        np.testing.assert_array_equal(full_policy.step(frame, xy, np.array([4.0, 1.0])),
+                                      small_policy.step(frame, xy, np.array([4.0, 1.0])))
+    bad = subprocess.run([sys.executable, "-m", "train.export", str(tmp_path / "none.pt"), str(tmp_path / "x.pt")],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "no such checkpoint" in bad.stderr and not (tmp_path / "x.pt").exists()
