@@ -42,6 +42,11 @@ planner:                # the global grid path ORCA and SFM head along (crowd.pl
   waypoint_reach_m: 0.5
 
 report:
+  bootstrap:            # the intervals of every table: percentile bootstrap over episodes (evaluate/statistics.py)
+    resamples: 10000
+    seed: 0
+    confidence: 0.95
+  reference: null       # the policy every other is compared with, paired (report.reference=orca); null = cv if evaluated
   plots: true
   videos: 2             # episodes per scene and policy with a GIF (top view + depth view)
   video_every: 2        # control steps per GIF frame

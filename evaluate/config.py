@@ -25,6 +25,7 @@ from omegaconf import MISSING, DictConfig
 from common.errors import ConfigError
 from evaluate.policies.base import PlannerConfig
 from evaluate.policies.registry import PolicyConfig, policy_schemas
+from evaluate.statistics import BootstrapSpec
 from factory.config import CameraConfig, HumansConfig, validate_camera
 from factory.config import register_configs as register_factory_configs
 
@@ -71,9 +72,20 @@ class MetricsConfig:
 
 
 @dataclass
-class ReportConfig:
-    """What goes into the report directory besides the tables."""
+class BootstrapConfig:
+    """The intervals of every report table (:class:`evaluate.statistics.BootstrapSpec`)."""
 
+    resamples: int = MISSING  # resamples of the episodes
+    seed: int = MISSING
+    confidence: float = MISSING  # coverage of an interval, in (0, 1)
+
+
+@dataclass
+class ReportConfig:
+    """What goes into the report directory besides the tables, and the tables' statistics."""
+
+    bootstrap: BootstrapConfig = field(default_factory=BootstrapConfig)
+    reference: str | None = MISSING  # the row every other is compared with (paired); None = cv when evaluated
     plots: bool = MISSING
     videos: int = MISSING  # episodes per scene and policy with a GIF (top view + depth view)
     video_every: int = MISSING  # control steps per GIF frame
@@ -173,3 +185,12 @@ def validate_evaluate_config(cfg: DictConfig) -> None:
             _check(bool(checkpoints(cfg)), "checkpoint", f"{name} needs checkpoint=PATH (or a list of paths)")
     _check(cfg.report.videos >= 0, "report.videos", "must be >= 0")
     _check(cfg.report.video_every >= 1, "report.video_every", "must be >= 1")
+    boot = cfg.report.bootstrap
+    _check(boot.resamples >= 1, "report.bootstrap.resamples", f"must be >= 1, got {boot.resamples}")
+    _check(0.0 < boot.confidence < 1.0, "report.bootstrap.confidence", f"must be in (0, 1), got {boot.confidence}")
+
+
+def bootstrap_spec(cfg: DictConfig) -> BootstrapSpec:
+    """``report.bootstrap`` as the statistics module's settings."""
+    boot = cfg.report.bootstrap
+    return BootstrapSpec(int(boot.resamples), int(boot.seed), float(boot.confidence))

@@ -21,24 +21,34 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 from common.paths import resolve_data_root
-from evaluate.config import checkpoints, validate_evaluate_config
+from evaluate.comparison import (
+    HEADLINE_METRICS,
+    bootstrap_note,
+    choose_reference,
+    episode_values,
+    means_table,
+    policy_intervals,
+)
+from evaluate.config import bootstrap_spec, checkpoints, validate_evaluate_config
 from evaluate.datasets import EvalDataset, check_unseen, open_datasets
 from evaluate.episodes import build_episodes, episode_rules
-from evaluate.paper import ablation_variant
+from evaluate.episodes_csv import METRIC_KEYS, write_episodes_csv
+from evaluate.paper import checkpoint_name
 from evaluate.plots import SceneView, metrics_figure, trajectories_figure
 from evaluate.policies.deepsocnav import check_camera
 from evaluate.policies.registry import policy_factory
 from evaluate.replay import CrowdReplay
 from evaluate.report import (
+    Intervals,
     build_tables,
     definitions,
+    paired_tables,
     per_scene_table,
     summarise,
     throughput_table,
-    to_html,
-    to_markdown,
-    write_episodes_csv,
 )
+from evaluate.statistics import BootstrapSpec
+from evaluate.tables import to_html, to_markdown, to_text
 from evaluate.types import EpisodeRecord, EpisodeSpec, PolicyEntry
 from evaluate.video import write_episode_gif
 from evaluate.workers import EvalSpec, SceneSpec, Task, run_tasks
@@ -58,10 +68,19 @@ class EvaluationResult:
     episodes: list[EpisodeSpec]
     records: list[EpisodeRecord]
     summary: dict[str, dict[str, float]]
+    intervals: Intervals  # label -> metric -> mean with its bootstrap interval
+    bootstrap: BootstrapSpec
     skipped: dict[str, int] = field(default_factory=dict)
     datasets: dict[str, str] = field(default_factory=dict)  # scene -> the dataset evaluated
     wall_s: float = 0.0
     files: list[Path] = field(default_factory=list)
+
+    def headline(self) -> str:
+        """The main metrics of every policy with their intervals, as a plain-text table (printed at the end)."""
+        note = bootstrap_note(self.bootstrap, len(self.episodes), paired=False)
+        n = len(self.episodes)
+        return to_text(means_table(f"{n} episode{'s' * (n != 1)}, mean [interval]", self.intervals, HEADLINE_METRICS,
+                                   note))
 
 
 def policy_entries(cfg: DictConfig) -> list[PolicyEntry]:
@@ -80,20 +99,12 @@ def policy_entries(cfg: DictConfig) -> list[PolicyEntry]:
             continue
         paths = checkpoints(cfg)
         for path in paths:
-            label = name if len(paths) == 1 else f"{name}[{_checkpoint_name(path)}]"
+            label = name if len(paths) == 1 else f"{name}[{checkpoint_name(path)}]"
             while label in {e.label for e in entries}:
                 label += "'"
             entries.append(PolicyEntry(label, name, node.order, node.paper, str(Path(path).expanduser().resolve()),
                                        make))
     return entries
-
-
-def _checkpoint_name(path: str) -> str:
-    variant = ablation_variant(path)
-    if variant:
-        return variant
-    p = Path(path)
-    return p.parent.parent.name if p.parent.name == "checkpoints" else p.parent.name or p.stem
 
 
 def prepare_scenes(
@@ -142,6 +153,7 @@ def run_evaluation(cfg: DictConfig, out_dir: Path) -> EvaluationResult:
     started = time.perf_counter()
     validate_evaluate_config(cfg)
     entries = policy_entries(cfg)
+    reference = choose_reference(cfg.report.reference, [e.label for e in entries], "report.reference")
     camera = CameraSpec.from_config(cfg.camera)
     data_root = resolve_data_root(cfg.data_root)
     datasets = open_datasets(cfg, data_root)
@@ -162,23 +174,25 @@ def run_evaluation(cfg: DictConfig, out_dir: Path) -> EvaluationResult:
             bar.update(1)
     order = {e.label: i for i, e in enumerate(entries)}
     records.sort(key=lambda r: (order[r.policy], r.episode))
-    result = EvaluationResult(Path(out_dir), episodes, records, summarise(records, list(order)), skipped,
-                              {d.name: d.location for d in datasets})
-    result.files = write_report(result, cfg, entries, views, scenes)
+    boot = bootstrap_spec(cfg)
+    intervals = policy_intervals(episode_values(records, episodes, list(order), METRIC_KEYS), boot)
+    result = EvaluationResult(Path(out_dir), episodes, records, summarise(records, list(order)), intervals, boot,
+                              skipped, {d.name: d.location for d in datasets})
+    result.files = write_report(result, cfg, entries, reference, views, scenes)
     result.wall_s = time.perf_counter() - started
     return result
 
 
 def write_report(
-    result: EvaluationResult, cfg: DictConfig, entries: Sequence[PolicyEntry], views: dict[str, SceneView],
-    scenes: dict[str, SceneSpec],
+    result: EvaluationResult, cfg: DictConfig, entries: Sequence[PolicyEntry], reference: str | None,
+    views: dict[str, SceneView], scenes: dict[str, SceneSpec],
 ) -> list[Path]:
-    """Write the report directory; returns the files written."""
+    """Write the report directory (``reference``: the row the others are compared with); returns the files."""
     out = result.out_dir
     out.mkdir(parents=True, exist_ok=True)
     files = [out / "config.yaml", out / "episodes.csv"]
     files[0].write_text(OmegaConf.to_yaml(cfg, resolve=True))
-    write_episodes_csv(files[1], result.records, result.episodes)
+    write_episodes_csv(files[1], result.records, result.episodes, {e.label: e.checkpoint for e in entries})
     labels = [e.label for e in entries]
     figures: list[tuple[str, str]] = []
     if cfg.report.plots and result.records:
@@ -193,24 +207,36 @@ def write_report(
     files += _write_videos(result, cfg, views, scenes, figures)
     note = (f"CPU seconds of the worker process per episode (PyBullet rendering included); {cfg.workers} "
             "worker(s) on a machine shared with other jobs, so these are indicative.")
-    tables = [*build_tables(result.summary, entries), per_scene_table(result.records, result.episodes, labels),
+    data = episode_values(result.records, result.episodes, labels, METRIC_KEYS)
+    intervals_note = bootstrap_note(result.bootstrap, len(result.episodes), paired=False)
+    tables = [*build_tables(result.summary, result.intervals, entries, intervals_note),
+              *paired_tables(data, entries, reference, result.bootstrap),
+              per_scene_table(data, result.bootstrap, "[low, high]: the same bootstrap over the scene's episodes."),
               throughput_table(result.summary, entries, note)]
-    skipped = ", ".join(f"{n} {why}" for why, n in sorted(result.skipped.items()) if n) or "none"
-    ep = cfg.episodes
-    sources = ", ".join(f"{scene} ({location})" for scene, location in result.datasets.items())
-    preamble = (
-        f"{len(result.episodes)} episodes ({ep.split} split of {sources}; pedestrians not evaluated: "
-        f"{skipped}), {len(entries)} policies, {ep.rate_hz:g} Hz control, success radius {ep.success_radius_m} m, "
-        f"time limit {ep.time_limit_factor:g} x GT duration + {ep.time_limit_extra_s:g} s, max speed "
-        f"{ep.max_speed_mps} m/s, episodes end on success: {ep.end_on_success}.\n"
-        "Resolved config: config.yaml; per-episode numbers: episodes.csv."
-    )
-    title = "Closed-loop evaluation"
+    preamble, title = _preamble(result, cfg, len(entries), reference), "Closed-loop evaluation"
     terms = definitions(cfg.metrics.social_radii_m, cfg.metrics.social_costs, cfg.humans.body_radius_m,
-                        ep.success_radius_m)
+                        cfg.episodes.success_radius_m, result.bootstrap)
     (out / "report.md").write_text(to_markdown(title, preamble, tables, figures, terms))
     (out / "report.html").write_text(to_html(title, preamble, tables, figures, terms))
     return [out / "report.md", out / "report.html", *files]
+
+
+def _preamble(result: EvaluationResult, cfg: DictConfig, policies: int, reference: str | None) -> str:
+    """The report's opening lines: the episodes, the rules, what the numbers are, where the rest is."""
+    skipped = ", ".join(f"{n} {why}" for why, n in sorted(result.skipped.items()) if n) or "none"
+    ep = cfg.episodes
+    sources = ", ".join(f"{scene} ({location})" for scene, location in result.datasets.items())
+    return (
+        f"{len(result.episodes)} episodes ({ep.split} split of {sources}; pedestrians not evaluated: "
+        f"{skipped}), {policies} policies, {ep.rate_hz:g} Hz control, success radius {ep.success_radius_m} m, "
+        f"time limit {ep.time_limit_factor:g} x GT duration + {ep.time_limit_extra_s:g} s, max speed "
+        f"{ep.max_speed_mps} m/s, episodes end on success: {ep.end_on_success}.\n"
+        f"Every value: mean over episodes [{result.bootstrap.confidence:.0%} bootstrap interval]; "
+        + (f"every policy compared with {reference}, paired over the same episodes (Difference to {reference}).\n"
+           if reference is not None else "no reference policy to compare with (cv not evaluated; report.reference).\n")
+        + "Resolved config: config.yaml; per-episode numbers: episodes.csv (python -m evaluate.compare compares saved "
+        "reports)."
+    )
 
 
 def _write_videos(

@@ -11,6 +11,7 @@ episode. NaviGAN is not re-implemented (its row is the paper's only).
 from __future__ import annotations
 
 import re
+from pathlib import Path
 from typing import Final
 
 from evaluate.types import PolicyEntry
@@ -76,3 +77,13 @@ def ablation_variant(text: str) -> str | None:
         if part.lower() in by_lower:
             return by_lower[part.lower()]
     return None
+
+
+def checkpoint_name(path: str) -> str:
+    """The name a checkpoint's report row carries in brackets: the ablation variant named in its path,
+    else its training run's directory name (the parent of ``checkpoints/``), else the file's parent."""
+    variant = ablation_variant(path)
+    if variant:
+        return variant
+    p = Path(path)
+    return p.parent.parent.name if p.parent.name == "checkpoints" else p.parent.name or p.stem

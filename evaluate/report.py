@@ -1,42 +1,52 @@
-"""The report directory: ``report.md``, ``report.html``, ``episodes.csv`` (plots and videos elsewhere).
+"""The report's tables: the paper's three, ours, the paired comparisons, and the metric definitions.
 
 Per-policy numbers are plain means over episodes of the per-episode metrics of
 :mod:`evaluate.metrics`, except: ``success`` and ``collided`` are fractions of episodes,
 ``time_to_goal_s`` is averaged over successful episodes and ``path_length_ratio`` over episodes
-whose ground truth moves. The paper's published values (:mod:`evaluate.paper`) sit beside ours.
+whose ground truth moves. Each is given with its bootstrap interval over episodes, and policies are
+compared by paired bootstrap differences (:mod:`evaluate.statistics`, :mod:`evaluate.comparison`).
+The paper's published values (:mod:`evaluate.paper`) sit beside ours. Rendering: :mod:`evaluate.tables`;
+``episodes.csv``: :mod:`evaluate.episodes_csv`.
 """
 
 from __future__ import annotations
 
-import csv
-import html
 import math
-import re
 from collections.abc import Sequence
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Final
 
 import numpy as np
 
-from evaluate.paper import ABLATION, DISTANCE, ablation_variant, paper_numbers
-from evaluate.types import EpisodeRecord, EpisodeSpec, PolicyEntry
-
-METRIC_KEYS: Final = (
-    "social_score", "social_score_nogroup", "ped_collisions", "obstacle_collisions", "collisions", "collided",
-    "success", "time_to_goal_s", "ade_m", "fde_m", "closest_goal_m", "path_length_m", "path_length_ratio",
-    "min_ped_distance_m", "duration_s",
+from evaluate.comparison import (
+    HEADLINE_METRICS,
+    PAIRWISE_METRICS,
+    REFERENCE_METRICS,
+    EpisodeValues,
+    all_pairs,
+    bootstrap_note,
+    difference_table,
+    paired_differences,
+    policy_intervals,
+    reference_pairs,
 )
+from evaluate.episodes_csv import METRIC_KEYS
+from evaluate.paper import ABLATION, DISTANCE, ablation_variant, paper_numbers
+from evaluate.statistics import BootstrapSpec, Interval
+from evaluate.tables import METRIC_TITLES, Table, fmt, metric_cell
+from evaluate.types import EpisodeRecord, PolicyEntry
+
+Intervals = dict[str, dict[str, Interval]]  # label -> metric -> mean with its interval
 
 
-def definitions(radii_m: Sequence[float], costs: Sequence[float], body_radius_m: float, success_radius_m: float) -> str:
-    """The report's metric definitions (Markdown list) for the configured circles, bodies and goal.
+def definitions(radii_m: Sequence[float], costs: Sequence[float], body_radius_m: float, success_radius_m: float,
+                bootstrap: BootstrapSpec) -> str:
+    """The report's metric definitions (Markdown list) for the configured circles, bodies, goal and intervals.
 
     Args:
         radii_m, costs: the social score's circles (``metrics``), metres; body_radius_m: ``humans``;
-        success_radius_m: the goal circle (``episodes``), metres.
+        success_radius_m: the goal circle (``episodes``), metres; bootstrap: ``report.bootstrap``.
     """
     circles, prices = " / ".join(f"{float(r)}" for r in radii_m), " / ".join(f"{c:g}" for c in costs)
+    level = f"{bootstrap.confidence:.0%}"
     return f"""\
 - **Social score**: at each step, each replayed pedestrian present costs {prices} when the agent is
   within {circles} m of it (centre to centre, innermost circle); the per-step cost is the sum over
@@ -51,17 +61,15 @@ def definitions(radii_m: Sequence[float], costs: Sequence[float], body_radius_m:
   **FDE**: distance to the goal at the end of the episode.
 - **Time to goal**: seconds to enter the goal circle (successful episodes). **Path length ratio**: agent path
   over the ground truth's path up to where it would end the episode itself. **Min distance**: mean over episodes of the closest approach to any pedestrian.
+- **Intervals** `value [low, high]`: the {level} percentile bootstrap interval of the value over episodes: the
+  episodes are resampled with replacement {bootstrap.resamples:,} times (seed {bootstrap.seed}), the value (the same
+  mean, over the episodes where the metric is defined) is recomputed on each resample, and low / high are its
+  {(1 - bootstrap.confidence) / 2:.1%} and {(1 + bootstrap.confidence) / 2:.1%} quantiles. It shows how much the value
+  depends on which episodes were drawn, not the spread of single episodes.
+- **Differences** A − B: A's value minus B's, with the {level} *paired* bootstrap interval: both policies ran the same
+  episodes, and each resample recomputes both values on the same drawn episodes. *A is lower / higher* only where
+  that interval excludes zero; otherwise the two are not distinguishable with these episodes.
 """
-
-
-@dataclass(frozen=True)
-class Table:
-    """A report table: a title, a header row, string cells and an optional note."""
-
-    title: str
-    headers: list[str]
-    rows: list[list[str]]
-    note: str = ""
 
 
 def aggregate(records: Sequence[EpisodeRecord]) -> dict[str, float]:
@@ -82,52 +90,66 @@ def summarise(records: Sequence[EpisodeRecord], labels: Sequence[str]) -> dict[s
     return {label: aggregate([r for r in records if r.policy == label]) for label in labels}
 
 
-def fmt(value: float | None, digits: int = 3) -> str:
-    """A cell: ``-`` for missing / NaN, else fixed-point."""
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return "-"
-    if math.isinf(value):
-        return "inf"
-    return f"{value:.{digits}f}"
-
-
-def build_tables(summary: dict[str, dict[str, float]], entries: Sequence[PolicyEntry]) -> list[Table]:
-    """The paper's three tables (ablations only with several checkpoints) plus ours."""
+def build_tables(summary: dict[str, dict[str, float]], intervals: Intervals, entries: Sequence[PolicyEntry],
+                 note: str) -> list[Table]:
+    """The paper's three tables (ablations only with several checkpoints) plus ours; every metric of ours
+    with its interval (``intervals``: :func:`evaluate.comparison.policy_intervals`; ``note``: what they are)."""
     ablation = [e for e in entries if e.checkpoint is not None]
     social, distance = [], []
     for e in entries:
-        s, p = summary[e.label], paper_numbers(e, len(ablation))
-        social.append([e.label, fmt(s["social_score"]), fmt(p["social_score"]), fmt(s["social_score_nogroup"]),
-                       fmt(s["collisions"]), fmt(p["collisions"]), fmt(s["collided"]), fmt(s["success"]),
-                       fmt(p["success"])])
-        distance.append([e.label, fmt(s["ade_m"], 2), fmt(p["ade_m"], 2), fmt(s["fde_m"], 2), fmt(p["fde_m"], 2)])
+        i, p = intervals[e.label], paper_numbers(e, len(ablation))
+        social.append([e.label, metric_cell(i, "social_score"), fmt(p["social_score"]),
+                       metric_cell(i, "social_score_nogroup"), metric_cell(i, "collisions"), fmt(p["collisions"]),
+                       metric_cell(i, "collided"), metric_cell(i, "success"), fmt(p["success"])])
+        distance.append([e.label, metric_cell(i, "ade_m"), fmt(p["ade_m"], 2), metric_cell(i, "fde_m"),
+                         fmt(p["fde_m"], 2)])
     distance.append(["NaviGAN (paper only)", "-", fmt(DISTANCE["navigan"][0], 2), "-", fmt(DISTANCE["navigan"][1], 2)])
     tables = [
         Table("Social results (paper: Social results in online evaluation)",
               ["Model", "Social score", "paper", "Social (no group mates)", "Collisions / episode", "paper",
                "Episodes with a collision", "Success", "paper"], social,
               "Paper rows: GT, RVO (Unity NavMesh; ours: RVO2 ORCA), SFM, DeepSocNav" + _no_paper_row(entries)
-              + ". The paper does not say whether the agent's group mates count: 'no group mates' leaves them out."),
+              + ". The paper does not say whether the agent's group mates count: 'no group mates' leaves them out. "
+              + note),
         Table("Distance results (paper: Distance relative to GT during testing)",
-              ["Model", "ADE [m]", "paper", "FDE [m]", "paper"], distance),
+              ["Model", "ADE [m]", "paper", "FDE [m]", "paper"], distance, note),
     ]
     if len(ablation) > 1:
         rows = []
         for e in ablation:
-            s, variant = summary[e.label], ablation_variant(e.label)
-            p = ABLATION.get(variant, (None,) * 4)
-            rows.append([e.label, fmt(s["social_score"]), fmt(p[0]), fmt(s["collisions"]), fmt(p[1]),
-                         fmt(s["ade_m"], 2), fmt(p[2], 2), fmt(s["fde_m"], 2), fmt(p[3], 2)])
+            i, p = intervals[e.label], ABLATION.get(ablation_variant(e.label), (None,) * 4)
+            rows.append([e.label, metric_cell(i, "social_score"), fmt(p[0]), metric_cell(i, "collisions"), fmt(p[1]),
+                         metric_cell(i, "ade_m"), fmt(p[2], 2), metric_cell(i, "fde_m"), fmt(p[3], 2)])
         tables.append(Table("Ablations (paper: Ablation results of online evaluation)",
                             ["Model", "Social score", "paper", "Collisions", "paper", "ADE [m]", "paper",
-                             "FDE [m]", "paper"], rows, "Paper row matched by the variant name in the checkpoint path."))
+                             "FDE [m]", "paper"], rows,
+                            "Paper row matched by the variant name in the checkpoint path. Which ablation is better "
+                            "than which: the pairwise table below. " + note))
     tables.append(Table("Other metrics", ["Model", "Episodes", "Timeouts", "Time to goal [s]", "Path length ratio",
-                                          "Min distance to a pedestrian [m]", "Pedestrian / obstacle collisions"],
+                                          "Min distance to a pedestrian [m]", "Pedestrian collisions",
+                                          "Obstacle collisions"],
                         [[e.label, f"{summary[e.label]['episodes']:.0f}", f"{summary[e.label]['timeouts']:.0f}",
-                          fmt(summary[e.label]["time_to_goal_s"], 2), fmt(summary[e.label]["path_length_ratio"], 2),
-                          fmt(summary[e.label]["min_ped_distance_m"], 2),
-                          f"{fmt(summary[e.label]['ped_collisions'])} / {fmt(summary[e.label]['obstacle_collisions'])}"]
-                         for e in entries]))
+                          *(metric_cell(intervals[e.label], key) for key in (
+                              "time_to_goal_s", "path_length_ratio", "min_ped_distance_m", "ped_collisions",
+                              "obstacle_collisions"))]
+                         for e in entries], note))
+    return tables
+
+
+def paired_tables(data: EpisodeValues, entries: Sequence[PolicyEntry], reference: str | None,
+                  spec: BootstrapSpec) -> list[Table]:
+    """"Difference to <reference>" (every other policy) and the checkpoints' pairwise differences
+    (several checkpoints), both paired over the episodes all policies ran."""
+    tables = []
+    labels = [e.label for e in entries]
+    note = bootstrap_note(spec, len(data.keys), paired=True)
+    if reference is not None and len(labels) > 1:
+        diffs = paired_differences(data, reference_pairs(labels, reference), spec)
+        tables.append(difference_table(f"Difference to {reference}", diffs, REFERENCE_METRICS, note))
+    checkpoints = [e.label for e in entries if e.checkpoint is not None]
+    if len(checkpoints) > 1:
+        diffs = paired_differences(data, all_pairs(checkpoints), spec)
+        tables.append(difference_table("Ablations: pairwise differences", diffs, PAIRWISE_METRICS, note))
     return tables
 
 
@@ -148,74 +170,13 @@ def throughput_table(summary: dict[str, dict[str, float]], entries: Sequence[Pol
     return Table("Throughput", ["Model", "CPU s / episode", "Episodes / min / core", "Wall s / episode"], rows, note)
 
 
-def per_scene_table(records: Sequence[EpisodeRecord], episodes: Sequence[EpisodeSpec], labels: Sequence[str]) -> Table:
-    """Main metrics split by scene."""
-    scenes = sorted({e.scene for e in episodes})
-    rows = []
-    for label in labels:
-        for scene in scenes:
-            mine = [r for r in records if r.policy == label and episodes[r.episode].scene == scene]
-            s = aggregate(mine)
-            rows.append([label, scene, f"{len(mine)}", fmt(s["social_score"]), fmt(s["collisions"]),
-                         fmt(s["success"]), fmt(s["ade_m"], 2), fmt(s["fde_m"], 2)])
-    return Table("Per scene", ["Model", "Scene", "Episodes", "Social score", "Collisions", "Success", "ADE [m]",
-                               "FDE [m]"], rows)
-
-
-def to_markdown(
-    title: str, preamble: str, tables: Sequence[Table], figures: Sequence[tuple[str, str]], terms: str
-) -> str:
-    """The report as Markdown (``figures``: (caption, relative path); ``terms``: :func:`definitions`)."""
-    lines = [f"# {title}", "", preamble.rstrip(), ""]
-    for t in tables:
-        lines += [f"## {t.title}", "", "| " + " | ".join(t.headers) + " |", "|" + "---|" * len(t.headers)]
-        lines += ["| " + " | ".join(row) + " |" for row in t.rows]
-        lines += ["", t.note, ""] if t.note else [""]
-    lines += ["## Definitions", "", terms]
-    if figures:
-        lines += ["## Figures", ""] + [f"![{cap}]({path})" for cap, path in figures] + [""]
-    return "\n".join(lines)
-
-
-def to_html(title: str, preamble: str, tables: Sequence[Table], figures: Sequence[tuple[str, str]], terms: str) -> str:
-    """The report as one self-contained HTML page (images referenced relatively; ``terms``: :func:`definitions`)."""
-    esc = html.escape
-    parts = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{esc(title)}</title><style>"
-             "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;margin:1em 0}"
-             "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}td:first-child{text-align:left}"
-             "img{max-width:100%;margin:0.5em 0}</style></head><body>", f"<h1>{esc(title)}</h1>"]
-    parts += [f"<p>{esc(line)}</p>" for line in preamble.strip().splitlines() if line.strip()]
-    for t in tables:
-        parts.append(f"<h2>{esc(t.title)}</h2><table><tr>" + "".join(f"<th>{esc(h)}</th>" for h in t.headers) + "</tr>")
-        parts += ["<tr>" + "".join(f"<td>{esc(c)}</td>" for c in row) + "</tr>" for row in t.rows]
-        parts.append("</table>" + (f"<p><i>{esc(t.note)}</i></p>" if t.note else ""))
-    parts.append("<h2>Definitions</h2><ul>")
-    items = re.split(r"^- ", terms.replace("\n  ", " "), flags=re.MULTILINE)
-    parts += [f"<li>{_inline_html(item.strip())}</li>" for item in items if item.strip()]
-    parts.append("</ul>")
-    for caption, path in figures:
-        parts.append(f"<figure><img src='{esc(path)}' alt='{esc(caption)}'><figcaption>{esc(caption)}</figcaption></figure>")
-    parts.append("</body></html>")
-    return "\n".join(parts)
-
-
-def _inline_html(text: str) -> str:
-    """Escape, then Markdown's **bold**, *italic* and `code` as HTML."""
-    out = html.escape(text, quote=False)
-    out = re.sub(r"\*\*(.+?)\*\*", r"<b>\1</b>", out)
-    out = re.sub(r"\*(.+?)\*", r"<i>\1</i>", out)
-    return re.sub(r"`(.+?)`", r"<code>\1</code>", out)
-
-
-def write_episodes_csv(path: Path, records: Sequence[EpisodeRecord], episodes: Sequence[EpisodeSpec]) -> None:
-    """One row per (policy, episode): identity, how it ended, every metric, timing."""
-    with path.open("w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["policy", "scene", "ped_id", "episode", "group_id", "end", "steps", *METRIC_KEYS,
-                         "cpu_s", "wall_s"])
-        for r in records:
-            e = episodes[r.episode]
-            writer.writerow([r.policy, e.scene, e.ped_id, e.index, e.group_id, r.end, len(r.positions_m) - 1,
-                             *(repr(float(r.metrics.get(k, math.nan))) for k in METRIC_KEYS),
-                             f"{r.cpu_s:.4f}", f"{r.wall_s:.4f}"])
-
+def per_scene_table(data: EpisodeValues, spec: BootstrapSpec, note: str) -> Table:
+    """Main metrics split by scene, each with its interval over that scene's episodes."""
+    scenes = sorted({scene for scene, _ in data.keys})
+    by_scene = {scene: data.scene(scene) for scene in scenes}
+    intervals = {scene: policy_intervals(part, spec) for scene, part in by_scene.items()}
+    rows = [[label, scene, f"{len(by_scene[scene].keys)}",
+             *(metric_cell(intervals[scene][label], key) for key in HEADLINE_METRICS)]
+            for label in data.labels for scene in scenes]
+    return Table("Per scene", ["Model", "Scene", "Episodes", *(METRIC_TITLES[key][0] for key in HEADLINE_METRICS)],
+                 rows, note)

@@ -1,7 +1,8 @@
 """``python -m evaluate.run policies=[orca,sfm,gt,cv]``: closed-loop evaluation into a report directory.
 
 Thin Hydra entry point over :func:`evaluate.evaluation.run_evaluation`; the report goes to
-``out_dir`` (default: ``report/`` inside Hydra's run directory, ``outputs/evaluate/<time>/``).
+``out_dir`` (default: ``report/`` inside Hydra's run directory, ``outputs/evaluate/<time>/``). At the
+end it logs the headline table (every policy's main metrics with their intervals), then the report's path.
 """
 
 from __future__ import annotations
@@ -27,11 +28,7 @@ def main(cfg: DictConfig) -> None:
 
     out_dir = Path(cfg.out_dir).expanduser().resolve() if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir) / "report"
     result = run_job(lambda: run_evaluation(cfg, out_dir), log)
-    for label, s in result.summary.items():
-        log.info(
-            "%-20s social %.3f  collisions %.3f  success %.2f  ADE %.2f m  FDE %.2f m  (%d episodes)",
-            label, s["social_score"], s["collisions"], s["success"], s["ade_m"], s["fde_m"], s["episodes"],
-        )
+    log.info("%s", result.headline())
     log.info("report: %s (%.1f s)", out_dir / "report.md", result.wall_s)
 
 

@@ -127,6 +127,9 @@ def test_deepsocnav_checkpoints_make_an_ablation_table(evaluate_cfg, datasets_ro
     assert len(warned) == 1 and str(no_aux) in warned[0] and "does not record what it trained on" in warned[0]
     md = (tmp_path / "report" / "report.md").read_text()
     assert "## Ablations" in md and "0.042" in md  # the paper's noAux social score beside ours
+    pairwise = md.split("## Ablations: pairwise differences")[1].split("\n\n")[1]
+    assert "| Collisions / episode | deepsocnav[full] − deepsocnav[noAux] | " in pairwise
+    assert "gt" not in pairwise, "the checkpoints among themselves; the baselines are in 'Difference to ...'"
     for label in ("deepsocnav[full]", "deepsocnav[noAux]"):
         record = next(r for r in result.records if r.policy == label)
         assert len(record.positions_m) > 1 and record.end in ("timeout", "arrived", "passed")
