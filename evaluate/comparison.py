@@ -134,6 +134,22 @@ def difference_table(title: str, differences: dict[tuple[str, str], dict[str, In
     return Table(title, ["Metric", "A − B", "Difference [interval]", "A is"], rows, note)
 
 
+def paired_tables(data: EpisodeValues, reference: str | None, checkpoints: Sequence[str], spec: BootstrapSpec,
+                  reference_metrics: Sequence[str] = REFERENCE_METRICS,
+                  pairwise_metrics: Sequence[str] = PAIRWISE_METRICS) -> list[Table]:
+    """"Difference to <reference>" (every other policy; none without a reference) and, with several
+    ``checkpoints`` (labels), their pairwise differences; both paired over the episodes of ``data``."""
+    tables = []
+    note = bootstrap_note(spec, len(data.keys), paired=True)
+    if reference is not None and len(data.labels) > 1:
+        diffs = paired_differences(data, reference_pairs(data.labels, reference), spec)
+        tables.append(difference_table(f"Difference to {reference}", diffs, reference_metrics, note))
+    if len(checkpoints) > 1:
+        diffs = paired_differences(data, all_pairs(checkpoints), spec)
+        tables.append(difference_table("Ablations: pairwise differences", diffs, pairwise_metrics, note))
+    return tables
+
+
 def bootstrap_note(spec: BootstrapSpec, episodes: int, paired: bool) -> str:
     """The sentence under a table saying what its intervals are."""
     what = ("paired percentile bootstrap of the difference (the same resample of episodes for A and B)" if paired

@@ -27,6 +27,7 @@ from evaluate.comparison import (
     choose_reference,
     episode_values,
     means_table,
+    paired_tables,
     policy_intervals,
 )
 from evaluate.config import bootstrap_spec, checkpoints, validate_evaluate_config
@@ -42,7 +43,6 @@ from evaluate.report import (
     Intervals,
     build_tables,
     definitions,
-    paired_tables,
     per_scene_table,
     summarise,
     throughput_table,
@@ -210,7 +210,7 @@ def write_report(
     data = episode_values(result.records, result.episodes, labels, METRIC_KEYS)
     intervals_note = bootstrap_note(result.bootstrap, len(result.episodes), paired=False)
     tables = [*build_tables(result.summary, result.intervals, entries, intervals_note),
-              *paired_tables(data, entries, reference, result.bootstrap),
+              *paired_tables(data, reference, [e.label for e in entries if e.checkpoint], result.bootstrap),
               per_scene_table(data, result.bootstrap, "[low, high]: the same bootstrap over the scene's episodes."),
               throughput_table(result.summary, entries, note)]
     preamble, title = _preamble(result, cfg, len(entries), reference), "Closed-loop evaluation"

@@ -16,18 +16,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from evaluate.comparison import (
-    HEADLINE_METRICS,
-    PAIRWISE_METRICS,
-    REFERENCE_METRICS,
-    EpisodeValues,
-    all_pairs,
-    bootstrap_note,
-    difference_table,
-    paired_differences,
-    policy_intervals,
-    reference_pairs,
-)
+from evaluate.comparison import HEADLINE_METRICS, EpisodeValues, policy_intervals
 from evaluate.episodes_csv import METRIC_KEYS
 from evaluate.paper import ABLATION, DISTANCE, ablation_variant, paper_numbers
 from evaluate.statistics import BootstrapSpec, Interval
@@ -133,23 +122,6 @@ def build_tables(summary: dict[str, dict[str, float]], intervals: Intervals, ent
                               "time_to_goal_s", "path_length_ratio", "min_ped_distance_m", "ped_collisions",
                               "obstacle_collisions"))]
                          for e in entries], note))
-    return tables
-
-
-def paired_tables(data: EpisodeValues, entries: Sequence[PolicyEntry], reference: str | None,
-                  spec: BootstrapSpec) -> list[Table]:
-    """"Difference to <reference>" (every other policy) and the checkpoints' pairwise differences
-    (several checkpoints), both paired over the episodes all policies ran."""
-    tables = []
-    labels = [e.label for e in entries]
-    note = bootstrap_note(spec, len(data.keys), paired=True)
-    if reference is not None and len(labels) > 1:
-        diffs = paired_differences(data, reference_pairs(labels, reference), spec)
-        tables.append(difference_table(f"Difference to {reference}", diffs, REFERENCE_METRICS, note))
-    checkpoints = [e.label for e in entries if e.checkpoint is not None]
-    if len(checkpoints) > 1:
-        diffs = paired_differences(data, all_pairs(checkpoints), spec)
-        tables.append(difference_table("Ablations: pairwise differences", diffs, PAIRWISE_METRICS, note))
     return tables
 
 

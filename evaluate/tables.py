@@ -129,7 +129,8 @@ def to_html(title: str, preamble: str, tables: Sequence[Table], figures: Sequenc
     parts += [f"<li>{_inline_html(item.strip())}</li>" for item in items if item.strip()]
     parts.append("</ul>")
     for caption, path in figures:
-        parts.append(f"<figure><img src='{esc(path)}' alt='{esc(caption)}'><figcaption>{esc(caption)}</figcaption></figure>")
+        parts.append(f"<figure><img src='{esc(path)}' alt='{esc(caption)}'>"
+                     f"<figcaption>{esc(caption)}</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts)
 

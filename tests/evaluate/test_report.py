@@ -8,7 +8,6 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -79,8 +78,9 @@ def test_intervals_are_the_bootstrap_of_the_episodes_csv(report) -> None:
     ade = paired_difference_intervals(values("gt"), values("cv"), spec)[METRIC_KEYS.index("ade_m")]
     md = (out / "report.md").read_text()
     diff = {(r["Metric"], r["A − B"]): r for r in table(md, "Difference to cv")}
-    assert diff[("ADE [m]", "gt − cv")]["Difference [interval]"] == f"{ade.estimate:.2f} [{ade.low:.2f}, {ade.high:.2f}]"
-    # gt replays the pedestrian (ADE 0), cv walks straight (ADE > 0 in each episode): lower in every resample
+    cell = f"{ade.estimate:.2f} [{ade.low:.2f}, {ade.high:.2f}]"
+    assert diff[("ADE [m]", "gt − cv")]["Difference [interval]"] == cell
+    # gt replays the pedestrian (ADE 0), cv walks straight (ADE > 0 in every episode): lower in every resample
     assert diff[("ADE [m]", "gt − cv")]["A is"] == "lower" and ade.high < 0
     assert diff[("Success", "orca − cv")]["A is"] == "not distinguishable"  # both reach every goal
     assert {r["A − B"] for r in diff.values()} == {"gt − cv", "orca − cv"}
