@@ -18,7 +18,7 @@ import numpy as np
 
 from common.errors import ConfigError
 from evaluate.episodes_csv import EpisodeKey
-from evaluate.statistics import BootstrapSpec, Interval, mean_intervals, paired_difference_intervals, resample_counts
+from evaluate.statistics import BootstrapSpec, Interval, mean_intervals, paired_difference_intervals
 from evaluate.tables import METRIC_TITLES, Table, interval_cell, metric_cell
 from evaluate.types import EpisodeRecord, EpisodeSpec
 
@@ -48,6 +48,11 @@ class EpisodeValues:
     @property
     def labels(self) -> list[str]:
         return list(self.values)
+
+    def select(self, metrics: Sequence[str]) -> EpisodeValues:
+        """Only these metrics (columns)."""
+        columns = [self.metrics.index(m) for m in metrics]
+        return EpisodeValues(self.keys, tuple(metrics), {label: v[:, columns] for label, v in self.values.items()})
 
     def scene(self, name: str) -> EpisodeValues:
         """The episodes of one scene."""
@@ -80,16 +85,23 @@ def policy_intervals(data: EpisodeValues, spec: BootstrapSpec) -> dict[str, dict
     if not data.keys:
         nan = Interval(np.nan, np.nan, np.nan)
         return {label: {m: nan for m in data.metrics} for label in data.values}
-    counts = resample_counts(len(data.keys), spec)
-    return {label: dict(zip(data.metrics, mean_intervals(v, spec, counts))) for label, v in data.values.items()}
+    stacked = mean_intervals(np.hstack(list(data.values.values())), spec)  # every policy in one product
+    return _split(stacked, data.labels, data.metrics)
 
 
 def paired_differences(data: EpisodeValues, pairs: Sequence[tuple[str, str]],
                        spec: BootstrapSpec) -> dict[tuple[str, str], dict[str, Interval]]:
     """(A, B) -> metric -> A's mean minus B's with the paired bootstrap interval (same resamples for all)."""
-    counts = resample_counts(len(data.keys), spec)
-    return {(a, b): dict(zip(data.metrics, paired_difference_intervals(data.values[a], data.values[b], spec, counts)))
-            for a, b in pairs}
+    if not pairs:
+        return {}
+    a, b = (np.hstack([data.values[pair[side]] for pair in pairs]) for side in (0, 1))
+    return _split(paired_difference_intervals(a, b, spec), list(pairs), data.metrics)
+
+
+def _split(intervals: list[Interval], rows: Sequence, metrics: Sequence[str]) -> dict:
+    """Intervals of stacked (rows x metrics) columns -> row -> metric -> interval."""
+    k = len(metrics)
+    return {row: dict(zip(metrics, intervals[i * k:(i + 1) * k])) for i, row in enumerate(rows)}
 
 
 def choose_reference(requested: str | None, labels: Sequence[str], setting: str) -> str | None:
@@ -142,10 +154,10 @@ def paired_tables(data: EpisodeValues, reference: str | None, checkpoints: Seque
     tables = []
     note = bootstrap_note(spec, len(data.keys), paired=True)
     if reference is not None and len(data.labels) > 1:
-        diffs = paired_differences(data, reference_pairs(data.labels, reference), spec)
+        diffs = paired_differences(data.select(reference_metrics), reference_pairs(data.labels, reference), spec)
         tables.append(difference_table(f"Difference to {reference}", diffs, reference_metrics, note))
     if len(checkpoints) > 1:
-        diffs = paired_differences(data, all_pairs(checkpoints), spec)
+        diffs = paired_differences(data.select(pairwise_metrics), all_pairs(checkpoints), spec)
         tables.append(difference_table("Ablations: pairwise differences", diffs, pairwise_metrics, note))
     return tables
 

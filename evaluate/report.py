@@ -145,7 +145,7 @@ def throughput_table(summary: dict[str, dict[str, float]], entries: Sequence[Pol
 def per_scene_table(data: EpisodeValues, spec: BootstrapSpec, note: str) -> Table:
     """Main metrics split by scene, each with its interval over that scene's episodes."""
     scenes = sorted({scene for scene, _ in data.keys})
-    by_scene = {scene: data.scene(scene) for scene in scenes}
+    by_scene = {scene: data.select(HEADLINE_METRICS).scene(scene) for scene in scenes}
     intervals = {scene: policy_intervals(part, spec) for scene, part in by_scene.items()}
     rows = [[label, scene, f"{len(by_scene[scene].keys)}",
              *(metric_cell(intervals[scene][label], key) for key in HEADLINE_METRICS)]

@@ -121,17 +121,15 @@ def means(values: np.ndarray) -> np.ndarray:
 
 
 def percentile_intervals(estimates: np.ndarray, draws: np.ndarray, confidence: float) -> list[Interval]:
-    """Intervals from (resamples, k) bootstrap ``draws`` of k statistics whose values are ``estimates``."""
+    """Intervals from (resamples, k) bootstrap ``draws`` of k statistics whose values are ``estimates``
+    (NaN draws left out; NaN bounds where the estimate or every draw is undefined)."""
     tail = 50.0 * (1.0 - confidence)
-    out = []
-    for j, estimate in enumerate(estimates):
+    bounds = np.percentile(draws, [tail, 100.0 - tail], axis=0)  # all columns at once; NaN where a draw is
+    for j in np.flatnonzero(~np.isfinite(draws).all(axis=0)):
         column = draws[:, j][np.isfinite(draws[:, j])]
-        if not np.isfinite(estimate) or not len(column):
-            out.append(Interval(float(estimate), np.nan, np.nan))
-            continue
-        low, high = np.percentile(column, [tail, 100.0 - tail])
-        out.append(Interval(float(estimate), float(low), float(high)))
-    return out
+        bounds[:, j] = np.percentile(column, [tail, 100.0 - tail]) if len(column) else np.nan
+    bounds[:, ~np.isfinite(estimates)] = np.nan
+    return [Interval(float(e), float(low), float(high)) for e, low, high in zip(estimates, *bounds)]
 
 
 def mean_intervals(values: np.ndarray, spec: BootstrapSpec, counts: np.ndarray | None = None) -> list[Interval]:
