@@ -13,5 +13,8 @@ directory. The road through it:
     metrics.py     pure metric functions and the measures the loop updates
     workers.py     one scene runtime (planner, policies, PyBullet world) per worker process
     evaluation.py  ``run_evaluation(cfg)``: datasets -> episodes -> workers -> report
-    report.py, plots.py, video.py, paper.py   the report directory and the paper's numbers
+    statistics.py  percentile bootstrap over episodes: intervals, paired differences (numpy, pure)
+    comparison.py  policies on the same episodes -> means with intervals, paired difference tables
+    report.py, tables.py, episodes_csv.py, plots.py, video.py, paper.py   the report directory
+    compare.py     ``python -m evaluate.compare``: saved reports' episodes.csv compared, no re-run
 """

@@ -34,18 +34,20 @@ def run(capsys, *args: str) -> tuple[int, str, str]:
     return status, out, err
 
 
-def rows_of(text: str, title: str) -> dict[str, list[str]]:
-    """A printed table's rows: first cell -> the others (cells are two or more spaces apart)."""
+def cells(text: str, title: str) -> list[list[str]]:
+    """The cells of a printed table's rows (two or more spaces apart), header, rule and note left out."""
     block = text.split(f"\n{title}\n", 1)[1].split("\n\n", 1)[0].splitlines()[2:]
-    cells = [re.split(r"  +", line.strip()) for line in block if not line.startswith("[low, high]")]
-    return {c[0]: c[1:] for c in cells}
+    return [re.split(r"  +", line.strip()) for line in block if not line.startswith("[low, high]")]
+
+
+def rows_of(text: str, title: str) -> dict[str, list[str]]:
+    """A printed table: first cell -> the others."""
+    return {c[0]: c[1:] for c in cells(text, title)}
 
 
 def differences(text: str, title: str) -> dict[tuple[str, str], list[str]]:
     """A printed difference table: (metric, 'A − B') -> [difference [interval], verdict]."""
-    block = text.split(f"\n{title}\n", 1)[1].split("\n\n", 1)[0].splitlines()[2:]
-    cells = [re.split(r"  +", line.strip()) for line in block if not line.startswith("[low, high]")]
-    return {(c[0], c[1]): c[2:] for c in cells}
+    return {(c[0], c[1]): c[2:] for c in cells(text, title)}
 
 
 def test_one_report_gives_back_its_own_intervals(reports, capsys) -> None:
