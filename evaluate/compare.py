@@ -101,7 +101,12 @@ def _settings(csv_path: Path) -> dict | None:
     config = csv_path.parent / "config.yaml"
     if not config.is_file():
         return None
-    tree = OmegaConf.to_container(OmegaConf.load(config), resolve=False)
+    try:
+        tree = OmegaConf.to_container(OmegaConf.load(config), resolve=False)
+    except Exception as exc:  # a YAML or OmegaConf error: the file is not a saved config
+        raise InputFileError(config, f"not a saved evaluation config: {exc}".splitlines()[0]) from None
+    if not isinstance(tree, dict):
+        raise InputFileError(config, "not a saved evaluation config (no mapping)")
     flat: dict = {}
 
     def walk(prefix: str, node: object) -> None:
@@ -122,8 +127,9 @@ def per_checkpoint(policy: str) -> bool:
     return path.is_file() and bool(OmegaConf.load(path).get("per_checkpoint", False))
 
 
-def check_same_settings(configs: dict[Path, dict | None]) -> None:
-    """Refuse reports whose episode rules or metrics differ (a one-line InputFileError naming the keys)."""
+def check_same_settings(configs: dict[Path, dict | None]) -> list[str]:
+    """Refuse reports whose episode rules, metrics or bodies differ (a one-line InputFileError naming the
+    keys); returns notes on the reports that have no ``config.yaml`` to check."""
     known = [(path, c) for path, c in configs.items() if c is not None]
     for path, settings in known[1:]:
         first_path, first = known[0]
@@ -132,6 +138,8 @@ def check_same_settings(configs: dict[Path, dict | None]) -> None:
             shown = ", ".join(f"{k} ({first.get(k)!r} vs {settings.get(k)!r})" for k in keys[:3])
             raise InputFileError(path.parent / "config.yaml", f"evaluated under other settings than "
                                  f"{first_path.parent / 'config.yaml'}: {shown}{' ...' if len(keys) > 3 else ''}")
+    unchecked = [str(path) for path, c in configs.items() if c is None]
+    return [f"no config.yaml beside {', '.join(unchecked)}: its episode rules are not checked"] if unchecked else []
 
 
 def label_rows(saved: Sequence[SavedPolicy]) -> tuple[list[Row], list[str]]:
@@ -204,10 +212,10 @@ def load_comparison(inputs: Sequence[str], metrics: Sequence[str], intersect: bo
     if twice:
         raise InputFileError(twice[0], "given twice")
     saved = [policy for path in paths for policy in read_episodes_csv(path, metrics)]
-    check_same_settings({path: _settings(path) for path in paths})
+    unchecked = check_same_settings({path: _settings(path) for path in paths})
     rows, notes = label_rows(saved)
     data, dropped = pair_episodes(rows, intersect, metrics)
-    return Comparison(data, [r.label for r in rows if r.is_checkpoint], notes + dropped)
+    return Comparison(data, [r.label for r in rows if r.is_checkpoint], unchecked + notes + dropped)
 
 
 def comparison_tables(comparison: Comparison, reference: str | None, pairwise: Sequence[str] | None,

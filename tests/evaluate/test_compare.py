@@ -108,6 +108,7 @@ def test_checkpoints_of_separate_runs_stay_apart_and_are_compared_pairwise(repor
     old = rewrite(csv_b, tmp_path / "eval-old", "deepsocnav", None, keep=("cv", "orca"))  # a report of before
     status, out, err = run(capsys, str(one), str(two), str(old), "--metrics", "ade_m")
     assert status == 0, err
+    assert "no config.yaml beside " in out and "its episode rules are not checked" in out
     assert list(rows_of(out, "Mean [interval]")) == ["deepsocnav[cpu]", "cv", "deepsocnav[cpu_2k]", "orca"]
     pairwise = differences(out, "Ablations: pairwise differences")
     assert pairwise == {("ADE [m]", "deepsocnav[cpu] − deepsocnav[cpu_2k]"): ["0.00 [0.00, 0.00]",
@@ -131,6 +132,9 @@ def test_reports_under_other_settings_or_not_of_the_evaluator_are_refused(report
     (other / "config.yaml").write_text(config.replace("time_limit_factor: 2.0", "time_limit_factor: 3.0"))
     status, _, err = run(capsys, str(reports["a"]), str(other))
     assert status == 2 and "evaluated under other settings" in err and "episodes.time_limit_factor (2.0 vs 3.0)" in err
+    (other / "config.yaml").write_text("episodes: [unclosed\n")
+    status, _, err = run(capsys, str(reports["a"]), str(other))
+    assert status == 2 and len(err.splitlines()) == 1 and "config.yaml: not a saved evaluation config" in err
     (other / "episodes.csv").write_text("policy,scene\ncv,hotel\n")
     status, _, err = run(capsys, str(other))
     assert status == 2 and err.strip().endswith("episodes.csv:1: no column ped_id, social_score, collisions, "
