@@ -26,7 +26,9 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+import yaml
 from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from common.errors import ConfigError, FactoryError, InputFileError
 from common.paths import CONF_DIR
@@ -103,7 +105,7 @@ def _settings(csv_path: Path) -> dict | None:
         return None
     try:
         tree = OmegaConf.to_container(OmegaConf.load(config), resolve=False)
-    except Exception as exc:  # a YAML or OmegaConf error: the file is not a saved config
+    except (yaml.YAMLError, OmegaConfBaseException) as exc:
         raise InputFileError(config, f"not a saved evaluation config: {exc}".splitlines()[0]) from None
     if not isinstance(tree, dict):
         raise InputFileError(config, "not a saved evaluation config (no mapping)")
@@ -238,8 +240,9 @@ def summary_lines(comparison: Comparison, inputs: Sequence[str]) -> list[str]:
     for scene, _ in comparison.data.keys:
         scenes[scene] = scenes.get(scene, 0) + 1
     per_scene = ", ".join(f"{scene} {n}" for scene, n in scenes.items())
-    return [f"episodes: {len(comparison.data.keys)} ({per_scene}); policies: {len(comparison.data.labels)}; "
-            f"reports: {', '.join(inputs)}", *comparison.notes]
+    first = (f"episodes: {len(comparison.data.keys)} ({per_scene}); policies: {len(comparison.data.labels)}; "
+             f"reports: {', '.join(inputs)}")
+    return [first, *comparison.notes]
 
 
 def _parser() -> argparse.ArgumentParser:
