@@ -21,7 +21,7 @@ from common.errors import ConfigError
 
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")
-COORDINATES: Final = ("world", "ego")  # train.inputs: the paper's world frame, or the agent's heading frame  # how input frames are downscaled (block mean or block min)
+COORDINATES: Final = ("world", "ego", "ego_speed")  # train.inputs: the paper's world frame, or the heading frame  # how input frames are downscaled (block mean or block min)
 
 
 @dataclass
@@ -54,7 +54,8 @@ class DataConfig:
     input_height_px: Optional[int] = None
     pool: str = "mean"  # downscaling: mean | min over each block of native pixels
     pad_start: bool = True  # windows also end at t < T-1, padded with the first frame (as the policy does)
-    coordinates: str = "world"  # world: the paper's (x, y, Gx, Gy) and world velocity | ego: train.inputs
+    coordinates: str = "world"  # world: the paper's (x, y, Gx, Gy) and world velocity | ego | ego_speed: train.inputs
+    target_steps: int = 1  # the target: mean of the next k velocities (1 = the paper's v_{t+1})
     batch_size: int = 32
     workers: int = 2  # DataLoader worker processes per rank
     shuffle_pool: int = 64  # trajectories each worker holds while drawing random windows
@@ -154,6 +155,7 @@ def _validate_model(m: Any) -> None:
 
 def _validate_data(d: Any) -> None:
     _check(d.frames >= 1, "data.frames", f"must be >= 1, got {d.frames}")
+    _check(d.target_steps >= 1, "data.target_steps", f"must be >= 1, got {d.target_steps}")
     _check((d.input_width_px is None) == (d.input_height_px is None), "data.input_width_px",
            "set both input_width_px and input_height_px, or neither")
     if d.input_width_px is not None:

@@ -43,7 +43,8 @@ class WindowSpec:
         pad_start: windows may end before frame T-1 (padded with frame 0).
         input_hw: (height, width) model input size.
         pool: downscaling, ``mean`` | ``min``.
-        coordinates: ``world`` | ``ego`` features and targets (:mod:`train.inputs`).
+        coordinates: ``world`` | ``ego`` | ``ego_speed`` features and targets (:mod:`train.inputs`).
+        target_steps: k, the target is the mean of the next k velocities (1 = ``v_{t+1}``).
     """
 
     frames: int
@@ -51,6 +52,7 @@ class WindowSpec:
     input_hw: tuple[int, int]
     pool: str
     coordinates: str = "world"
+    target_steps: int = 1
 
 
 @dataclass(frozen=True)
@@ -172,7 +174,8 @@ class WindowStream(IterableDataset):
         )
         for sample in pipeline:
             traj = decode_sample({DEPTH_EXT: sample[DEPTH_EXT], META_EXT: sample[META_EXT]})
-            arrays = trajectory_arrays(traj, self.normaliser, self.spec.input_hw, self.spec.pool, self.spec.coordinates)
+            arrays = trajectory_arrays(traj, self.normaliser, self.spec.input_hw, self.spec.pool, self.spec.coordinates,
+                                       self.spec.target_steps)
             yield arrays, wanted[sample["__key__"]].ends
 
     def __iter__(self) -> Iterator[Batch]:

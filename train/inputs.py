@@ -2,15 +2,21 @@
 
 Shared by the training loader and the policy step function, so both feed the model identically.
 
-Two coordinate systems (``data.coordinates``, stored in checkpoints):
+Coordinate systems (``data.coordinates``, stored in checkpoints; :func:`step_features`):
 
 - ``world`` (the paper): ``(x, y, Gx, Gy)`` min/max-normalised over every map
-  (:class:`PositionNormaliser`); the network predicts the world-frame velocity ``v_{t+1}``.
+  (:class:`PositionNormaliser`); the network predicts the world-frame velocity.
 - ``ego`` (beyond the paper): the goal as seen from the agent, in its heading frame at each step,
   ``(gx, gy) / 10 m`` and the unit bearing ``(cos b, sin b)`` (:func:`ego_features`); the network
-  predicts ``v_{t+1}`` in the heading frame of the window's last step (x forward, y left), turned back
+  predicts the velocity in the heading frame of the window's last step (x forward, y left), turned back
   to the world frame by the policy. The depth view is egocentric, so what it shows (something on the
   left) and what to do (veer right) are in the same frame, and no absolute map position is given.
+- ``ego_speed``: as ``ego``, with the agent's own speed given instead of being left to be read off
+  tiny position steps: ``(|g| / 10 m, cos b, sin b, |v| / 2 m/s)``.
+
+The target (:func:`velocity_targets`) is ``v_{t+1}`` (the paper), or with ``data.target_steps`` k > 1 the
+mean velocity over the next k steps (``v_{t+1} .. v_{t+k}``, fewer at the end of a trajectory), in the
+same frame as the features.
 """
 
 from __future__ import annotations
@@ -25,6 +31,50 @@ import numpy as np
 from common.errors import ConfigError
 
 EGO_GOAL_SCALE_M: Final = 10.0  # ego goal offsets are divided by this (BIWI goals are 2-25 m away)
+SPEED_SCALE_MPS: Final = 2.0  # ego_speed: the agent's speed is divided by this (BIWI walkers: 1.2-1.8 m/s)
+EGO_COORDINATES: Final = ("ego", "ego_speed")  # coordinates whose velocity lives in the heading frame
+
+
+def step_features(coordinates: str, normaliser: PositionNormaliser, xy_m: np.ndarray, heading_rad: np.ndarray,
+                  velocity_mps: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+    """The network's per-step coordinate input, (N, 4) float32, for ``coordinates`` (module docstring).
+
+    Args:
+        coordinates: ``world`` | ``ego`` | ``ego_speed``.
+        normaliser: the run's world normalisation (``world`` only).
+        xy_m: (N, 2) positions, metres; heading_rad: (N,) headings; velocity_mps: (N, 2) velocities, m/s.
+        goal_m: (2,) goal, metres.
+    """
+    if coordinates == "world":
+        return normaliser.features(xy_m, goal_m)
+    features = ego_features(xy_m, heading_rad, goal_m)
+    if coordinates == "ego":
+        return features
+    distance = np.hypot(features[:, 0], features[:, 1])  # already / EGO_GOAL_SCALE_M
+    speed = np.hypot(*np.asarray(velocity_mps, dtype=np.float64).reshape(-1, 2).T) / SPEED_SCALE_MPS
+    return np.stack([distance, features[:, 2], features[:, 3], speed], axis=1).astype(np.float32)
+
+
+def velocity_targets(coordinates: str, velocity_mps: np.ndarray, heading_rad: np.ndarray, steps: int = 1) -> np.ndarray:
+    """(N, 2) float32: row ``t`` is what the window ending at frame ``t`` predicts (module docstring).
+
+    Args:
+        coordinates: ``world`` | ``ego`` | ``ego_speed`` (the latter two: in the heading frame of ``t``).
+        velocity_mps: (N, 2) recorded velocities, m/s; heading_rad: (N,) headings.
+        steps: k, the mean over ``v_{t+1} .. v_{t+k}`` (1 = ``v_{t+1}``); the last row is unused (zeros).
+    """
+    velocity = np.asarray(velocity_mps, dtype=np.float64).reshape(-1, 2)
+    n = len(velocity)
+    if steps == 1:
+        mean = np.concatenate([velocity[1:], np.zeros((1, 2))])  # v_{t+1}, exactly
+    else:
+        cumulative = np.concatenate([np.zeros((1, 2)), np.cumsum(velocity, axis=0)])
+        first = np.minimum(np.arange(1, n + 1), n)  # v_{t+1} .. v_{t+k}: cumulative[last] - cumulative[first]
+        last = np.minimum(first + steps, n)
+        mean = (cumulative[last] - cumulative[first]) / np.maximum(last - first, 1)[:, None]
+    if coordinates in EGO_COORDINATES:
+        mean = rotate(mean, -np.asarray(heading_rad, dtype=np.float64))
+    return mean.astype(np.float32)
 
 
 def ego_features(xy_m: np.ndarray, heading_rad: np.ndarray, goal_m: np.ndarray) -> np.ndarray:

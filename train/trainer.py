@@ -148,7 +148,7 @@ class Trainer:
         self.params = LossParams(cfg.loss.k, cfg.loss.beta_m / self.run_data.max_range_m, cfg.loss.c,
                                  cfg.loss.depth_reduction)
         self.window_spec = WindowSpec(int(cfg.data.frames), bool(cfg.data.pad_start), self.run_data.input_hw,
-                                      cfg.data.pool, cfg.data.coordinates)
+                                      cfg.data.pool, cfg.data.coordinates, int(cfg.data.target_steps))
         self.progress = dict(self.resumed.progress) if self.resumed else {
             "stage": STAGES[0], "epoch": 0, "stage_done": False, "completed_stages": [], "global_step": 0,
             "windows_seen": 0, "best_val": None, "best_epoch": -1}

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from factory.dataset.samples import Trajectory
-from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth, ego_features, rotate
+from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth, step_features, velocity_targets
 
 Window = dict[str, Any]
 Batch = dict[str, np.ndarray]
@@ -54,8 +54,9 @@ class TrajectoryArrays:
         p: (N, h, w) float32 normalised depth at the model's input resolution.
         features: (N, 4) float32 per-step coordinate features (:mod:`train.inputs`: normalised
             ``(x, y, Gx, Gy)``, or the ego goal).
-        targets_mps: (N, 2) float32: row ``t`` is what the window ending at frame ``t`` predicts,
-            ``v_{t+1}`` (world frame, or the heading frame of ``t``), m/s; the last row is unused.
+        targets_mps: (N, 2) float32: row ``t`` is what the window ending at frame ``t`` predicts
+            (:func:`train.inputs.velocity_targets`: ``v_{t+1}`` or the mean of the next k velocities, world
+            frame or the heading frame of ``t``), m/s; the last row is unused.
         min_p: (N,) float32 ``min(p_t)`` at native resolution (``min_depth_m / d_max``, capped at 1).
         frame: (N,) int64 frame numbers on the factory grid.
     """
@@ -69,21 +70,18 @@ class TrajectoryArrays:
 
 
 def trajectory_arrays(
-    traj: Trajectory, normaliser: PositionNormaliser, input_hw: tuple[int, int], pool: str, coordinates: str = "world"
+    traj: Trajectory, normaliser: PositionNormaliser, input_hw: tuple[int, int], pool: str, coordinates: str = "world",
+    target_steps: int = 1,
 ) -> TrajectoryArrays:
     """Decode-side preparation: normalise depth and downscale it; coordinate features and targets."""
     meta = traj.meta
     d_max = float(meta.max_range_m)
     p = downscale_depth(depth_mm_to_p(traj.depth_mm, d_max), input_hw, pool)
     xy = np.stack([meta.x_m, meta.y_m], axis=-1)
-    goal = np.asarray(meta.goal_m)
     velocity = np.stack([meta.vx_mps, meta.vy_mps], axis=-1)
-    next_velocity = np.concatenate([velocity[1:], np.zeros((1, 2))])  # row t: v_{t+1}
-    if coordinates == "ego":
-        heading = np.asarray(meta.heading_rad, dtype=np.float64)
-        features, targets = ego_features(xy, heading, goal), rotate(next_velocity, -heading)
-    else:
-        features, targets = normaliser.features(xy, goal), next_velocity
+    heading = np.asarray(meta.heading_rad, dtype=np.float64)
+    features = step_features(coordinates, normaliser, xy, heading, velocity, np.asarray(meta.goal_m))
+    targets = velocity_targets(coordinates, velocity, heading, target_steps)
     min_p = np.minimum(meta.min_depth_m / d_max, 1.0).astype(np.float32)
     return TrajectoryArrays(
         key=traj.key, p=np.ascontiguousarray(p), features=features, targets_mps=targets.astype(np.float32),

@@ -159,6 +159,11 @@ def test_an_ego_policy_feeds_ego_features_and_answers_in_the_world_frame(tmp_pat
     turn = np.array([[np.cos(heading), -np.sin(heading)], [np.sin(heading), np.cos(heading)]])
     np.testing.assert_allclose(got, turn @ ego_v, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(np.linalg.norm(got), np.linalg.norm(ego_v), rtol=1e-5)
+    save_checkpoint(path, replace(_record(model), inputs=replace(INPUTS, coordinates="ego_speed")))
+    speedy = DeepSocNavPolicy.load(path)
+    with pytest.raises(ValueError, match="velocity_mps"):
+        speedy.step(frame, xy, goal, heading)
+    assert speedy.step(frame, xy, goal, heading, np.array([1.0, 0.5])).shape == (2,)
 
 
 def test_ego_features_are_the_goal_seen_from_the_agent() -> None:

@@ -128,3 +128,9 @@ def test_the_paper_loss_sums_the_depth_error_over_the_image(train_cfg, tmp_path:
     steps = list(csv.DictReader(open(total.out_dir / "steps.csv")))
     assert steps and {"lv", "ld", "k_ld", "windows_seen"} <= set(steps[0])
     assert float(steps[0]["k_ld"]) == pytest.approx(0.1 * float(steps[0]["ld"]))
+
+
+def test_the_second_variant_trains_with_speed_inputs_and_targets_ahead(train_cfg) -> None:
+    report = train(train_cfg("experiment=egoSpeedAhead", "stages.pretrain.enabled=false"))
+    ckpt = read_checkpoint(report.policy_path)
+    assert ckpt.inputs.coordinates == "ego_speed" and ckpt.config["data"]["target_steps"] == 5
