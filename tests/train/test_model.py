@@ -134,3 +134,28 @@ def test_checkpoints_of_the_first_decoder_layout_still_load() -> None:
     restored.load_state_dict(old)
     for a, b in zip(model.state_dict().values(), restored.state_dict().values()):
         assert torch.equal(a, b)
+
+
+def test_the_paper_preset_composes_and_takes_an_optimiser_step_on_cpu() -> None:
+    """preset=paper is the GPU path (320x240 native inputs, the deeper CNN and decoder, 15 + 10 epochs):
+    its composed config builds the network and one real training step runs here, on a packed batch."""
+    from tests.train.conftest import compose_train
+    from train.loop import LossParams, batch_loss
+
+    cfg = compose_train(["preset=paper"])
+    assert cfg.data.input_width_px is None and cfg.stages.pretrain.epochs == 15 and cfg.stages.finetune.epochs == 10
+    torch.manual_seed(0)
+    model = DeepSocNav(ModelSpec.from_config(cfg.model, frames=cfg.data.frames, in_hw=(240, 320)))
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.stages.pretrain.lr, fused=True)
+    t, b = cfg.data.frames, 2
+    index = torch.arange(b)[:, None] + torch.arange(t)[None]  # two overlapping windows of one pedestrian
+    batch = {"frames": torch.rand(t + b, 240, 320), "index": index, "next_index": index[:, -1] + 1,
+             "pos_goal": torch.rand(b, t, 4), "velocity": torch.randn(b, 2), "min_p": torch.rand(b)}
+    params = LossParams(cfg.loss.k, cfg.loss.beta_m / 7.0, cfg.loss.c, cfg.loss.depth_reduction)
+    terms = batch_loss(model, batch, params, torch.device("cpu"), amp=False)
+    assert model(batch["frames"], batch["pos_goal"], batch["index"])["next_depth"].shape == (b, 240, 320)
+    before = [p.detach().clone() for p in model.parameters()]
+    opt.zero_grad()
+    terms.total.backward()
+    opt.step()
+    assert torch.isfinite(terms.total) and any(not torch.equal(a, p) for a, p in zip(before, model.parameters()))
