@@ -35,6 +35,11 @@ DEFAULT_DATA_ROOT: Final = REPO_ROOT.parent / "shared" / "data"  # ../shared/dat
 CACHE_DIR_ENV: Final = "SOCNAV_CACHE_DIR"  # where generated URDFs go (default .cache/ in the checkout)
 
 
+def group_options(group: str) -> list[str]:
+    """The options of a config group: the names of ``conf/<group>/*.yaml``, sorted (``scene``: eth, hotel, ...)."""
+    return sorted(path.stem for path in (CONF_DIR / group).glob("*.yaml"))
+
+
 def compose_config(config_name: str, overrides: Sequence[str] = ()) -> DictConfig:
     """``conf/<config_name>.yaml`` composed with command-line style overrides, outside ``@hydra.main``
     (benchmarks, ``factory.stats``, the trainer's and evaluator's bench hooks). The caller registers its

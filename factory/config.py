@@ -26,12 +26,14 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING
 
 from common.errors import ConfigError
-from common.paths import CONF_DIR
+from common.paths import group_options
 from common.schemas import schema_node
 from common.storage import check_url, is_remote
 from crowd.orca import OrcaParams
 from factory.render.camera import CameraSpec, validate_camera
 from factory.render.humans import HumansConfig
+from factory.scene.checks import WalkwayLimits
+from factory.sources.plausibility import PlausibilityRules
 
 # ---- how a run executes its work units (never what it writes) ----
 
@@ -104,6 +106,11 @@ class SourceConfig:
     video_fps: Optional[float] = None  # frame-number rate; None = derive from the data
     groups: Optional[str] = None  # groups.txt (BIWI), relative to data_root
     image_size_px: Optional[list[int]] = None  # [width, height] for centre-origin pixels (UCY)
+    # Metric `frame id x y` tracks shipped beside the pixel annotation, checked at scene build
+    # (factory/sources/world_tracks.py): same = our world frame, other = another calibration.
+    world_tracks: Optional[str] = None
+    world_tracks_frame: str = "same"
+    world_tracks_tolerance_m: float = 0.1
 
 
 @dataclass
@@ -114,6 +121,10 @@ class SceneConfig:
     source: SourceConfig = field(default_factory=SourceConfig)
     homography: Optional[str] = None  # H.txt, pixels -> metres (relative to data_root)
     pixel_order: str = "col_row"  # col_row: H @ [col, row, 1]; row_col: H @ [row, col, 1]
+    # What H.txt takes: image pixels (top-left origin, row down), or centred_y_up: the .vsp's own
+    # centre-origin y-up coordinates (factory/sources/homography.py, scenes/README.md).
+    homography_input: str = "image"
+    accept_mirrored: bool = False  # keep a scene whose pixel -> world map mirrors the place (refused otherwise)
     obstacle_map: Optional[str] = None  # map.png, non-zero = obstacle (relative to data_root)
     reference_image: Optional[str] = None  # a video frame, background for plots
     geometry: Optional[str] = None  # hand-authored static geometry YAML (relative to scenes/)
@@ -121,6 +132,9 @@ class SceneConfig:
     obstacle_height_m: float = 2.0
     simplify_tolerance_m: float = 0.03  # polygon simplification of the obstacle map
     min_obstacle_area_m2: float = 0.005  # blobs smaller than this are dropped (and counted)
+    obstacle_line_width_m: float = 0.2  # walls made of a .vsp obstacle section's polylines
+    plausibility: PlausibilityRules = field(default_factory=PlausibilityRules)  # tracks that cannot be real
+    walkway: WalkwayLimits = field(default_factory=WalkwayLimits)  # track points in authored boxes / off bounds
 
 
 @dataclass(frozen=True)
@@ -238,7 +252,7 @@ def validate_factory_config(cfg: FactoryConfig) -> None:
         cfg.scene is not None,
         "scene",
         "no scene selected: add +scene=NAME (e.g. +scene=hotel; options: "
-        + ", ".join(sorted(p.stem for p in (CONF_DIR / "scene").glob("*.yaml")))
+        + ", ".join(group_options("scene"))
         + ")",
     )
     validate_camera(cfg.camera)

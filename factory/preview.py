@@ -6,6 +6,11 @@ Writes into ``out_dir``:
   scenes without a homography are drawn in metres on a blank canvas);
 - ``<scene>_depth_strip.png``: depth frames from one pedestrian's eyes (``preview.ped_id``, default
   the pedestrian who walks farthest), every ``preview.every`` frames, near = dark.
+
+The scene is built as a factory run builds it, with all its checks (``factory.scene.load``: the
+handedness of the homography, implausible tracks, geometry on the walkways; each logged), so this
+is also the quick way to check a new scene. Bad input is one line and exit 2, and ``out_dir`` is
+created only once everything has been read and rendered.
 """
 
 from __future__ import annotations
@@ -14,6 +19,7 @@ import logging
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import cv2
 import hydra
 import matplotlib
 
@@ -23,10 +29,11 @@ import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
 from common.cli import run_job  # noqa: E402
-from common.errors import ConfigError, FactoryError  # noqa: E402
+from common.errors import ConfigError, FactoryError, InputFileError  # noqa: E402
 from common.geometry import polyline_length_m  # noqa: E402
 from common.paths import CONF_DIR, resolve_data_root  # noqa: E402
 from factory.config import SceneConfig, register_configs, validate_camera  # noqa: E402
+from factory.sources.parsing import scene_homography  # noqa: E402
 
 if TYPE_CHECKING:
     from factory.scene.load import Scene
@@ -35,29 +42,43 @@ log = logging.getLogger("factory.preview")
 register_configs()
 
 
-def _to_pixels(scene_cfg: SceneConfig, data_root: Path, xy: np.ndarray) -> np.ndarray:
-    from factory.sources.homography import load_homography
+def read_reference_image(scene_cfg: SceneConfig, data_root: Path) -> np.ndarray | None:
+    """``scene.reference_image`` as (H, W, 3) uint8 RGB, or ``None`` when the scene has none (or no homography).
 
-    if not scene_cfg.homography:
-        return xy
-    return load_homography(data_root / scene_cfg.homography, scene_cfg.pixel_order).world_to_pixels(xy)
+    Raises:
+        InputFileError: the image is missing or unreadable.
+    """
+    if not (scene_cfg.reference_image and scene_cfg.homography):
+        return None
+    path = data_root / scene_cfg.reference_image
+    if not path.is_file():
+        raise InputFileError(path, "reference image not found (scene.reference_image)")
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise InputFileError(path, "not a readable image (scene.reference_image)")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
 
 
-def draw_top_view(cfg: DictConfig, scene: Scene, data_root: Path, path: Path) -> None:
-    """Obstacles, authored boxes and tracks over the reference image."""
+def draw_top_view(cfg: DictConfig, scene: Scene, data_root: Path, reference: np.ndarray | None, path: Path) -> None:
+    """Obstacles, authored boxes and tracks over the reference image (world metres without a homography)."""
+    homography = scene_homography(cfg.scene, data_root) if cfg.scene.homography else None
+
+    def to_pixels(xy: np.ndarray) -> np.ndarray:
+        return xy if homography is None else homography.world_to_pixels(xy)
+
     fig, ax = plt.subplots(figsize=(10, 8), dpi=100)
-    if cfg.scene.reference_image and cfg.scene.homography:
-        ax.imshow(plt.imread(data_root / cfg.scene.reference_image))
+    if reference is not None:
+        ax.imshow(reference)
     for poly in scene.obstacles.polygons:
-        px = _to_pixels(cfg.scene, data_root, np.vstack([poly, poly[:1]]))
+        px = to_pixels(np.vstack([poly, poly[:1]]))
         ax.plot(px[:, 0], px[:, 1], color="red", lw=1.5)
     for box in scene.boxes:
-        px = _to_pixels(cfg.scene, data_root, np.vstack([box.corners_m(), box.corners_m()[:1]]))
+        px = to_pixels(np.vstack([box.corners_m(), box.corners_m()[:1]]))
         ax.plot(px[:, 0], px[:, 1], color="orange", lw=1.5)
     for track in scene.tracks.tracks:
-        px = _to_pixels(cfg.scene, data_root, track.positions_m)
+        px = to_pixels(track.positions_m)
         ax.plot(px[:, 0], px[:, 1], lw=0.6, alpha=0.7)
-    if not cfg.scene.homography:
+    if homography is None:
         ax.set_aspect("equal")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
@@ -106,7 +127,11 @@ def save_strip(frames_m: np.ndarray, max_range_m: float, path: Path, title: str)
 
 
 def run_preview(cfg: DictConfig) -> list[Path]:
-    """Write the top view and the depth strip; returns their paths."""
+    """Write the top view and the depth strip; returns their paths.
+
+    Every input is read and the strip rendered before ``out_dir`` is created, so bad input leaves
+    nothing behind.
+    """
     from factory.scene.load import load_scene
 
     if cfg.scene is None:
@@ -114,12 +139,13 @@ def run_preview(cfg: DictConfig) -> list[Path]:
     validate_camera(cfg.camera)
     data_root = resolve_data_root(cfg.data_root)
     scene = load_scene(cfg.scene, data_root)
+    reference = read_reference_image(cfg.scene, data_root)
+    opts = cfg.preview
+    ped_id, frames = depth_strip(cfg, scene, opts.ped_id, opts.every, opts.count)
     out_dir = Path(cfg.out_dir or f"outputs/preview/{cfg.scene.name}").resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     top = out_dir / f"{scene.name}_top.png"
-    draw_top_view(cfg, scene, data_root, top)
-    opts = cfg.preview
-    ped_id, frames = depth_strip(cfg, scene, opts.ped_id, opts.every, opts.count)
+    draw_top_view(cfg, scene, data_root, reference, top)
     strip = out_dir / f"{scene.name}_depth_strip.png"
     save_strip(frames, cfg.camera.max_range_m, strip, f"{scene.name}: pedestrian {ped_id}, every {opts.every} frames")
     return [top, strip]

@@ -7,12 +7,16 @@ pixel wide keep their width. (Holes are traced through the obstacle pixels aroun
 hole corner loses a quarter-pixel triangle.) The outlines are then mapped through the scene's
 homography (a projective map keeps edges straight, so mapping the vertices is exact),
 simplified in metres, and blobs smaller than ``scene.min_obstacle_area_m2`` are dropped and
-counted. Scenes without a map get no polygons and bounds from ``scene.bounds_m`` or the tracks.
+counted. Obstacle polylines of the track source (the obstacle section of a UCY ``.vsp``, already
+in world metres) become walls ``scene.obstacle_line_width_m`` thick (:func:`line_obstacles`), so a
+scene without a map still gets its real obstacles. Without a map the bounds come from
+``scene.bounds_m``, else the tracks (and obstacle lines) plus ``TRACK_BOUNDS_MARGIN_M``.
 """
 
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Final
@@ -25,7 +29,8 @@ from shapely.geometry.base import BaseGeometry
 from shapely.geometry.polygon import orient
 
 from common.errors import ConfigError, InputFileError
-from factory.sources.homography import Homography, load_homography
+from factory.sources.homography import Homography, image_box_px
+from factory.sources.parsing import scene_homography
 from factory.sources.tracks import TrackSet
 
 if TYPE_CHECKING:
@@ -103,38 +108,59 @@ class ObstacleMap:
 
 
 def load_obstacle_map(scene_cfg: SceneConfig, data_root: Path, tracks: TrackSet | None = None) -> ObstacleMap:
-    """Read a scene's obstacle map into world polygons.
+    """Read a scene's obstacles into world polygons: ``map.png`` through the homography, and the
+    obstacle polylines of the track source (a ``.vsp`` obstacle section) as walls
+    ``scene.obstacle_line_width_m`` thick.
 
     Args:
         scene_cfg: a ``scene`` config node (:class:`factory.config.SceneConfig`).
         data_root: dataset root the scene's paths are relative to.
-        tracks: the scene's tracks; give the bounds when there is neither a map nor
-            ``scene.bounds_m``.
+        tracks: the scene's tracks: their obstacle polylines, and the bounds when there is
+            neither a map nor ``scene.bounds_m``.
 
     Raises:
         InputFileError: the map image is missing, unreadable or has no free space; the
             homography is missing, malformed or singular.
-        ConfigError: a map without ``scene.homography``, or no way to know the bounds.
+        ConfigError: a map without ``scene.homography``, a bad homography setting, or no way to
+            know the bounds.
     """
     configured = _configured_bounds(scene_cfg)
+    walls = line_obstacles(tracks.obstacle_lines_m if tracks else (), scene_cfg.obstacle_line_width_m)
     if not scene_cfg.obstacle_map:
-        bounds = configured or _track_bounds(tracks)
-        logger.info("scene %s: no obstacle map, bounds %s", scene_cfg.name, _fmt(bounds))
-        return ObstacleMap(polygons=(), bounds_m=bounds)
+        bounds = configured or _track_bounds(tracks, walls)
+        logger.info("scene %s: no obstacle map, %d obstacle lines, bounds %s", scene_cfg.name, len(walls), _fmt(bounds))
+        return ObstacleMap(tuple(p for p, _ in walls), bounds, 0, tuple(h for _, h in walls))
     if not scene_cfg.homography:
         raise ConfigError("scene.homography", "needed to place scene.obstacle_map in world metres")
-    homography = load_homography(Path(data_root) / scene_cfg.homography, scene_cfg.pixel_order)
+    homography = scene_homography(scene_cfg, data_root)
     mask = read_mask(Path(data_root) / scene_cfg.obstacle_map)
-    obstacle_map = mask_to_obstacles(
-        mask, homography, scene_cfg.simplify_tolerance_m, scene_cfg.min_obstacle_area_m2
-    )
-    if configured is not None:
-        obstacle_map = ObstacleMap(obstacle_map.polygons, configured, obstacle_map.dropped, obstacle_map.holes)
+    traced = mask_to_obstacles(mask, homography, scene_cfg.simplify_tolerance_m, scene_cfg.min_obstacle_area_m2)
+    obstacle_map = ObstacleMap(traced.polygons + tuple(p for p, _ in walls), configured or traced.bounds_m,
+                               traced.dropped, traced.holes + tuple(h for _, h in walls))
     logger.info(
-        "scene %s: %d obstacle polygons (%d small blobs dropped), bounds %s",
-        scene_cfg.name, len(obstacle_map.polygons), obstacle_map.dropped, _fmt(obstacle_map.bounds_m),
+        "scene %s: %d obstacle polygons (%d small blobs dropped), %d obstacle lines, bounds %s",
+        scene_cfg.name, len(traced.polygons), traced.dropped, len(walls), _fmt(obstacle_map.bounds_m),
     )
     return obstacle_map
+
+
+def line_obstacles(
+    lines_m: Sequence[np.ndarray], width_m: float
+) -> list[tuple[np.ndarray, tuple[np.ndarray, ...]]]:
+    """Obstacle polylines as walls ``width_m`` thick: one (CCW outline, CW holes) pair per polyline
+    (a closed polyline, last point = first, is a ring of wall with one hole), world metres.
+
+    Raises:
+        ConfigError: a non-positive ``scene.obstacle_line_width_m`` where there are lines.
+    """
+    if lines_m and not width_m > 0:
+        raise ConfigError("scene.obstacle_line_width_m", f"must be > 0, got {width_m:g}")
+    walls = []
+    for line in lines_m:
+        wall = LineString(line).buffer(width_m / 2, cap_style="square", join_style="mitre", mitre_limit=2.0)
+        for part in getattr(wall, "geoms", [wall]):
+            walls.append(polygon_rings(part))
+    return walls
 
 
 def read_mask(path: Path) -> np.ndarray:
@@ -235,9 +261,8 @@ def polygon_rings(polygon: Polygon) -> tuple[np.ndarray, tuple[np.ndarray, ...]]
 
 def image_bounds(homography: Homography, width_px: int, height_px: int) -> Bounds:
     """Axis-aligned world box of an image's corner edges through its homography, metres."""
-    lo, hi_c, hi_r = -_HALF_PIXEL, width_px - _HALF_PIXEL, height_px - _HALF_PIXEL
-    corners = np.array([[lo, lo], [hi_c, lo], [lo, hi_r], [hi_c, hi_r]])
-    world = homography.pixels_to_world(corners)
+    c0, r0, c1, r1 = image_box_px(width_px, height_px)
+    world = homography.pixels_to_world(np.array([[c0, r0], [c1, r0], [c0, r1], [c1, r1]]))
     xmin, ymin = world.min(axis=0)
     xmax, ymax = world.max(axis=0)
     return float(xmin), float(xmax), float(ymin), float(ymax)
@@ -253,10 +278,11 @@ def _configured_bounds(scene_cfg: SceneConfig) -> Bounds | None:
     return values[0], values[1], values[2], values[3]
 
 
-def _track_bounds(tracks: TrackSet | None) -> Bounds:
+def _track_bounds(tracks: TrackSet | None, walls: Sequence[tuple[np.ndarray, tuple[np.ndarray, ...]]]) -> Bounds:
+    """The tracks' (and the obstacle lines') extent plus ``TRACK_BOUNDS_MARGIN_M``."""
     if tracks is None or not tracks.tracks:
         raise ConfigError("scene.bounds_m", "scene has no obstacle_map and no tracks: set bounds_m")
-    xy = np.vstack([t.positions_m for t in tracks.tracks])
+    xy = np.vstack([t.positions_m for t in tracks.tracks] + [outline for outline, _ in walls])
     (xmin, ymin), (xmax, ymax) = xy.min(axis=0), xy.max(axis=0)
     m = TRACK_BOUNDS_MARGIN_M
     return float(xmin - m), float(xmax + m), float(ymin - m), float(ymax + m)

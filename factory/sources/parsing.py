@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from common.errors import ConfigError, InputFileError
-from factory.sources.homography import Homography, load_homography
-from factory.sources.tracks import Track, TrackSet, finite_difference_velocities
+from factory.sources.homography import HOMOGRAPHY_INPUTS, PIXEL_ORDERS, Homography, load_homography
+from factory.sources.tracks import NO_GROUP, Track, TrackSet, finite_difference_velocities
 
 if TYPE_CHECKING:
     from factory.config import SceneConfig
@@ -111,19 +111,42 @@ def integer_ids(path: Path, values: np.ndarray, lines: np.ndarray, what: str = "
     ids = np.rint(values)
     bad = np.flatnonzero(ids != values)
     if len(bad):
-        raise InputFileError(path, f"{what} must be an integer, got {values[bad[0]]!r}", int(lines[bad[0]]))
+        raise InputFileError(path, f"{what} must be an integer, got {float(values[bad[0]]):g}", int(lines[bad[0]]))
     return ids.astype(np.int64)
 
 
 def scene_homography(scene_cfg: SceneConfig, data_root: Path) -> Homography:
-    """The scene's pixel -> world homography (``scene.homography``, ``scene.pixel_order``)."""
+    """The scene's pixel -> world homography (``scene.homography``, ``scene.pixel_order``,
+    ``scene.homography_input``; ``scene.source.image_size_px`` where ``H`` takes centred coordinates).
+
+    Raises:
+        ConfigError: a setting is unset or not one of its values (naming the setting).
+        InputFileError: ``H.txt`` is missing, malformed or singular.
+    """
     order = scene_cfg.pixel_order
-    if order not in ("col_row", "row_col"):
-        raise ConfigError("scene.pixel_order", f"must be col_row or row_col, got {order!r}")
-    return load_homography(resolve_input(data_root, scene_cfg.homography, "scene.homography"), order)
+    if order not in PIXEL_ORDERS:
+        raise ConfigError("scene.pixel_order", f"must be {' or '.join(PIXEL_ORDERS)}, got {order!r}")
+    kind = scene_cfg.homography_input
+    if kind not in HOMOGRAPHY_INPUTS:
+        raise ConfigError("scene.homography_input", f"must be {' or '.join(HOMOGRAPHY_INPUTS)}, got {kind!r}")
+    size = image_size_px(scene_cfg) if kind == "centred_y_up" else None
+    path = resolve_input(data_root, scene_cfg.homography, "scene.homography")
+    return load_homography(path, order, kind, size)
 
 
-def assemble_tracks(path: Path, obs: Observations, groups: Iterable[Sequence[int]] = ()) -> TrackSet:
+def image_size_px(scene_cfg: SceneConfig) -> tuple[float, float]:
+    """``scene.source.image_size_px`` as ``(width, height)``; unset or not two positive numbers is a ConfigError."""
+    size = scene_cfg.source.image_size_px
+    values = None if size is None else [float(v) for v in size]
+    if values is None or len(values) != 2 or min(values) <= 0:
+        shown = "not set" if values is None else f"got {', '.join(f'{v:g}' for v in values)}"
+        raise ConfigError("scene.source.image_size_px", f"needs [width, height] > 0 of the video, {shown}")
+    return values[0], values[1]
+
+
+def assemble_tracks(
+    path: Path, obs: Observations, groups: Iterable[Sequence[int]] = (), frame_rate_hz: float | None = None
+) -> TrackSet:
     """Group observation rows into tracks (the shared rules of the module docstring).
 
     Groups are merged where they share a member (:func:`merge_groups`) and restricted to the
@@ -134,6 +157,7 @@ def assemble_tracks(path: Path, obs: Observations, groups: Iterable[Sequence[int
         path: the annotation file (for error messages).
         obs: all rows of the file, in any order.
         groups: ids walking together, as listed in the dataset.
+        frame_rate_hz: rate of the file's frame numbers (recorded in the TrackSet).
 
     Raises:
         InputFileError: one pedestrian has the same timestamp twice (at the second line).
@@ -146,15 +170,28 @@ def assemble_tracks(path: Path, obs: Observations, groups: Iterable[Sequence[int
             one_observation += 1
             continue
         tracks.append(_track_from_rows(path, obs, rows[np.argsort(obs.times_s[rows], kind="stable")]))
+    tracks, kept_groups = regroup(tracks, merge_groups(groups))
+    return TrackSet(tracks=tuple(tracks), skipped={"one_observation": one_observation}, groups=kept_groups,
+                    frame_rate_hz=frame_rate_hz)
+
+
+def regroup(
+    tracks: Sequence[Track], groups: Iterable[Sequence[int]]
+) -> tuple[list[Track], tuple[tuple[int, ...], ...]]:
+    """Restrict disjoint ``groups`` to the pedestrians of ``tracks`` and set every ``group_id``.
+
+    A group left with one member is dropped; a member's ``group_id`` is the smallest ped id of its
+    group, ``NO_GROUP`` for everyone else.
+
+    Returns:
+        (the tracks with their ``group_id`` set, the groups kept, each sorted).
+    """
     kept = {track.ped_id for track in tracks}
     kept_groups = tuple(
-        members
-        for members in (tuple(p for p in group if p in kept) for group in merge_groups(groups))
-        if len(members) >= 2
+        members for members in (tuple(sorted(p for p in group if p in kept)) for group in groups) if len(members) >= 2
     )
     group_of = {ped: group[0] for group in kept_groups for ped in group}
-    tracks = [replace(t, group_id=group_of[t.ped_id]) if t.ped_id in group_of else t for t in tracks]
-    return TrackSet(tracks=tuple(tracks), skipped={"one_observation": one_observation}, groups=kept_groups)
+    return [replace(t, group_id=group_of.get(t.ped_id, NO_GROUP)) for t in tracks], kept_groups
 
 
 def _track_from_rows(path: Path, obs: Observations, rows: np.ndarray) -> Track:

@@ -56,11 +56,16 @@ class TrackSet:
         tracks: usable tracks (at least two observations each), sorted by ``ped_id``.
         skipped: reason -> number of pedestrians dropped for it (e.g. ``"one_observation"``).
         groups: list of groups, each a tuple of ped ids walking together.
+        obstacle_lines_m: static obstacles the annotation file itself describes (the obstacle
+            section of a UCY ``.vsp``), each a (K, 2) float64 world polyline, metres.
+        frame_rate_hz: rate of the file's frame numbers (``t = frame / frame_rate_hz``), if it has any.
     """
 
     tracks: tuple[Track, ...]
     skipped: dict[str, int]
     groups: tuple[tuple[int, ...], ...] = ()
+    obstacle_lines_m: tuple[np.ndarray, ...] = ()
+    frame_rate_hz: float | None = None
 
 
 def finite_difference_velocities(times_s: np.ndarray, positions_m: np.ndarray) -> np.ndarray:
@@ -138,7 +143,7 @@ def resample_tracks(track_set: TrackSet, rate_hz: float) -> TrackSet:
     kept = tuple(track for track in resampled if track is not None)
     skipped = dict(track_set.skipped)
     skipped["too_short"] = skipped.get("too_short", 0) + len(resampled) - len(kept)
-    return TrackSet(tracks=kept, skipped=skipped, groups=track_set.groups)
+    return replace(track_set, tracks=kept, skipped=skipped)
 
 
 def headings_rad(velocities_mps: np.ndarray, standing_speed_mps: float) -> np.ndarray:

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from common.errors import FactoryError
-from common.paths import DATA_ROOT_ENV, REPO_ROOT, resolve_data_root
+from common.paths import DATA_ROOT_ENV, REPO_ROOT, group_options, resolve_data_root
 from factory.dataset.manifest import read_manifest
 from factory.run.pipeline import build_population, count_outside_map, run_factory
 from factory.scene.load import load_scene
@@ -84,6 +84,8 @@ DAMAGE: dict[str, tuple[str, Damage, str]] = {
                      f"{HOTEL}/obsmat.txt:40: non-finite value in '10 3 nan 0 1 0 0 0'"),
     "obsmat-inf-y": ("hotel", lambda d: set_line(d / HOTEL / "obsmat.txt", 6544, "10 3 1 0 -inf 0 0 0"),
                      f"{HOTEL}/obsmat.txt:6544: non-finite value in '10 3 1 0 -inf 0 0 0'"),
+    "obsmat-fractional-id": ("hotel", lambda d: set_line(d / HOTEL / "obsmat.txt", 7, "10 2.5 1 0 1 0 0 0"),
+                             f"{HOTEL}/obsmat.txt:7: pedestrian id must be an integer, got 2.5"),
     "obsmat-empty": ("hotel", lambda d: (d / HOTEL / "obsmat.txt").write_text("\n\n"),
                      f"{HOTEL}/obsmat.txt: no observations (empty file)"),
     "vsp-bad-point": ("zara01", lambda d: set_line(d / ZARA / "annotation.vsp", 5, "148.0 oops 55 84.3 - (2D point)"),
@@ -141,6 +143,12 @@ BAD_SETTINGS = {
                              "config 'select.max_pedestrians': must be >= 1 (or null for all), got 0"),
     "max-pedestrians-negative": (["select.max_pedestrians=-3"],
                                  "config 'select.max_pedestrians': must be >= 1 (or null for all), got -3"),
+    "bad-pixel-order": (["scene.pixel_order=rowcol"],
+                        "config 'scene.pixel_order': must be col_row or row_col, got 'rowcol'"),
+    "bad-homography-input": (["scene.homography_input=pixels"],
+                             "config 'scene.homography_input': must be image or centred_y_up, got 'pixels'"),
+    "zero-max-speed": (["scene.plausibility.max_speed_mps=0"],
+                       "config 'scene.plausibility.max_speed_mps': must be > 0, got 0"),
     "unknown-ped-ids": (["select.ped_ids=[99998,99999]"], "config 'select.ped_ids': no usable real trajectory of "
                         "scene hotel has one of the ids [99998, 99999]"),
 }
@@ -157,7 +165,7 @@ def test_missing_scene(tmp_path: Path) -> None:
     out = tmp_path / "out"
     message = fails_cleanly(compose_factory([f"data_root={REAL_DATA}", f"out_dir={out}", *TINY]), out)
     assert message == ("config 'scene': no scene selected: add +scene=NAME "
-                       "(e.g. +scene=hotel; options: eth, hotel, zara01)")
+                       f"(e.g. +scene=hotel; options: {', '.join(group_options('scene'))})")
 
 
 @pytest.mark.parametrize("where", ["a-file", "under-a-file"])
@@ -184,23 +192,47 @@ def test_one_observation_is_skipped_and_leaving_the_map_is_counted(data: Path, t
     outside = count_outside_map(scene, world)
     obsmat = data / HOTEL / "obsmat.txt"
     extra = [OBSMAT_ROW.format(frame=10, ped=9001, x=0.5, y=-2.0)]  # seen once
-    extra += [OBSMAT_ROW.format(frame=f, ped=9002, x=40.0 + f / 100, y=-2.0) for f in (10, 20, 30)]  # 40 m east
+    extra += [OBSMAT_ROW.format(frame=f, ped=9002, x=5.8 + f / 100, y=-2.0) for f in (10, 20, 30)]  # off the map
+    extra += [OBSMAT_ROW.format(frame=f, ped=9003, x=40.0 + f / 100, y=-2.0) for f in (10, 20, 30)]  # 34 m off it
     obsmat.write_text(obsmat.read_text().rstrip("\n") + "\n" + "\n".join(extra) + "\n")
     out = tmp_path / "out"
     report = run_factory(config("hotel", data, out))
+    manifest = read_manifest(out)
     assert report.skipped["one_observation"] == skipped["one_observation"] + 1
-    assert read_manifest(out)["skipped"]["one_observation"] == skipped["one_observation"] + 1
-    assert report.outside_map == outside + 1
+    assert manifest["skipped"]["one_observation"] == skipped["one_observation"] + 1
+    assert report.skipped["far_outside_bounds"] == manifest["skipped"]["far_outside_bounds"] == 1  # dropped
+    assert "1 far_outside_bounds" in report.summary()
+    assert report.outside_map == outside + 1  # kept
     assert f"{outside + 1} of {len(world) + 1} trajectories leave the map" in caplog.text
     assert report.pedestrians == 1
+
+
+def test_a_track_that_cannot_be_real_is_dropped_counted_and_never_written(data: Path, tmp_path: Path) -> None:
+    obsmat = data / HOTEL / "obsmat.txt"
+    rows = [line.split() for line in obsmat.read_text().splitlines()]
+    ids = [float(r[1]) for r in rows]
+    ped = next(p for p in ids if ids.count(p) >= 3)
+    second = [i for i, p in enumerate(ids) if p == ped][1]
+    rows[second][2] = "1e9"  # one mistyped x: 2.5e9 m/s to get there and back
+    obsmat.write_text("\n".join(" ".join(r) for r in rows) + "\n")
+    out = tmp_path / "out"
+    report = run_factory(config("hotel", data, out))
+    assert report.skipped["implausible_speed"] == read_manifest(out)["skipped"]["implausible_speed"] == 1
+    assert "1 implausible_speed" in report.summary()
+    with pytest.raises(FactoryError, match=rf"select.ped_ids.*no usable real trajectory.*\[{int(ped)}\]"):
+        run_factory(config("hotel", data, tmp_path / "out2", f"select.ped_ids=[{int(ped)}]"))
+    result = run_cli(tmp_path, "+scene=hotel", f"data_root={data}", f"out_dir={tmp_path / 'out3'}")
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"pedestrian {int(ped)} dropped (implausible_speed): step of 2.5e+09 m/s" in result.stdout + result.stderr
+    assert "1 implausible_speed" in result.stdout + result.stderr
 
 
 # ---- the command line ----------------------------------------------------------------------------------
 
 
-def run_cli(tmp_path: Path, *overrides: str) -> subprocess.CompletedProcess:
+def run_cli(tmp_path: Path, *overrides: str, module: str = "factory.run") -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != DATA_ROOT_ENV}
-    command = [sys.executable, "-m", "factory.run", f"data_root={REAL_DATA}", *TINY,
+    command = [sys.executable, "-m", module, f"data_root={REAL_DATA}", *TINY,
                f"hydra.run.dir={tmp_path / 'hydra'}", *overrides]
     return subprocess.run(command, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=120)
 
@@ -237,4 +269,34 @@ def test_cli_unknown_scene_names_the_options(tmp_path: Path) -> None:
     assert result.returncode != 0
     assert "Could not find 'scene/nope'" in result.stderr
     assert all(name in result.stderr for name in ("eth", "hotel", "zara01"))
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("case", ["no-source-type", "schema-as-a-scene"])
+def test_cli_scene_that_names_no_files_exits_2(case: str, tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    if case == "no-source-type":
+        scenes = tmp_path / "conf" / "scene"
+        scenes.mkdir(parents=True)
+        (scenes / "broken.yaml").write_text("# @package scene\ndefaults:\n  - schema\nname: broken\n"
+                                            "source:\n  path: plaza/tracks.txt\n")
+        overrides = [f"hydra.searchpath=[file://{tmp_path / 'conf'}]", "+scene=broken"]
+        expected = "config 'scene.source.type': not set: say which reader reads scene broken's tracks (one of "
+    else:
+        overrides = ["+scene=schema"]  # Hydra lists the group's schema as one of its options
+        expected = "config 'scene.name': not set: a scene option must name its scene (+scene=schema is the scene "
+    result = run_cli(tmp_path, *overrides, f"out_dir={out}")
+    assert result.returncode == 2, result.stdout + result.stderr
+    (line,) = error_lines(result)
+    assert expected in line, line
+    assert not out.exists()
+
+
+def test_preview_without_its_reference_image_exits_2_and_writes_nothing(data: Path, tmp_path: Path) -> None:
+    out = tmp_path / "preview"
+    result = run_cli(tmp_path, "+scene=hotel", f"data_root={data}", f"out_dir={out}", "preview.count=1",
+                     module="factory.preview")
+    assert result.returncode == 2, result.stdout + result.stderr
+    (line,) = error_lines(result)
+    assert f"[factory.preview][ERROR] - {data}/{HOTEL}/reference.png: reference image not found" in line, line
     assert not out.exists()

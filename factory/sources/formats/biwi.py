@@ -50,7 +50,7 @@ def read_biwi_obsmat(scene_cfg: SceneConfig, data_root: Path) -> TrackSet:
         velocities_mps=values[:, [5, 7]],
     )
     groups = read_groups(resolve_input(data_root, source.groups, "scene.source.groups")) if source.groups else ()
-    return assemble_tracks(path, obs, groups)
+    return assemble_tracks(path, obs, groups, frame_rate_hz=video_fps)
 
 
 def biwi_video_fps(path: Path, frames: np.ndarray, annotation_hz: float, video_fps: float | None) -> float:

@@ -46,4 +46,4 @@ def read_plain_txt(scene_cfg: SceneConfig, data_root: Path) -> TrackSet:
         positions_m=positions,
         lines=lines,
     )
-    return assemble_tracks(path, obs)
+    return assemble_tracks(path, obs, frame_rate_hz=float(source.video_fps))

@@ -14,11 +14,10 @@ from omegaconf import OmegaConf
 from common.errors import ConfigError, InputFileError
 from common.paths import resolve_data_root
 from factory.config import SceneConfig, SourceConfig
-from factory.scene.geometry import Box, Wall, load_scene_geometry, walking_footprints
+from factory.scene.geometry import Box, Wall, load_scene_geometry
 from factory.scene.obstacles import TRACK_BOUNDS_MARGIN_M, ObstacleMap, load_obstacle_map, mask_to_obstacles
 from factory.sources.homography import Homography
-from factory.sources.registry import load_scene_tracks
-from factory.sources.tracks import Track, TrackSet, resample_tracks
+from factory.sources.tracks import Track, TrackSet
 from tests.factory.conftest import compose_factory
 
 DATA_ROOT = resolve_data_root(None)
@@ -218,18 +217,6 @@ def test_bounds_without_map_come_from_config_then_tracks(tmp_path: Path) -> None
 
 
 # --- authored geometry ---------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("scene", ["hotel", "eth", "zara01"])
-def test_authored_geometry_stays_off_the_walkways(scene: str) -> None:
-    cfg = _scene_cfg(scene)
-    boxes = load_scene_geometry(cfg.geometry)
-    assert len(boxes) >= 5
-    tracks = resample_tracks(load_scene_tracks(cfg, DATA_ROOT), 10.0)
-    xy = np.vstack([t.positions_m for t in tracks.tracks])
-    footprints = shapely.union_all([shapely.Polygon(c) for c in walking_footprints(boxes)])
-    inside = float(np.mean(shapely.intersects_xy(footprints, xy[:, 0], xy[:, 1])))
-    assert inside <= 0.005, (scene, inside, len(xy))
 
 
 def test_wall_polyline_becomes_closed_boxes() -> None:

@@ -342,7 +342,8 @@ def test_vsp_single_point_spline_is_skipped(tmp_path) -> None:
         (4, "30.0 -20.0 10 90 - (2D point, m_id)", 5, r"frame 10 goes back in time \(line 4 has frame 25\)"),
         (0, "3 - the number of splines", 8, "file ends after 2 of 3 splines"),  # at the last line read
         (5, "3 - Num of control points", 8, "spline 2 ends after 2 of 3 points"),
-        (8, "1 - Num of control points", 9, "unexpected data after the last of 2 splines"),
+        (8, "1 - Num of control points", 9, "file ends after 0 of 1 obstacles"),  # read as the obstacle count
+        (8, "0.0 25.0 30 0.0 - (2D point, m_id)", 9, r"the number of obstacles \(after the last of 2 splines\)"),
     ],
 )
 def test_vsp_malformed_names_its_line(tmp_path, index, text, line, message) -> None:
@@ -365,6 +366,8 @@ def test_vsp_needs_a_homography_and_the_image_size(tmp_path) -> None:
 
 
 def test_parse_vsp_keeps_line_numbers(data_root, scene_cfg) -> None:
-    splines = parse_vsp(data_root / scene_cfg("zara01").source.path)
+    vsp = parse_vsp(data_root / scene_cfg("zara01").source.path)
+    splines = vsp.splines
+    assert vsp.obstacles == []
     assert len(splines) == 148 and sum(len(s) for s in splines) == 1520
     np.testing.assert_array_equal(splines[0][0], [279.0, -123.0, 0.0, 3.0])  # line 3 of the file
