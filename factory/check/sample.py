@@ -8,7 +8,10 @@ they are looked for —, valid and consistent scene/source/split/outcome, contig
 ``t_s == frame / rate_hz``); ``depth.png`` is checked chunk by chunk (CRCs, a 16-bit greyscale
 header of shape ``(n_frames * height_px, width_px)``) before it is decoded once with
 ``cv2.imdecode``, then range-checked (``depth_mm <= max_range_m * 1000``, i.e. ``p <= 1``) and
-compared with ``min_depth_m``. Thread-safe: :mod:`factory.check` runs it in a pool.
+compared with ``min_depth_m``. The motion must be one a pedestrian can make: the stored velocities
+are the factory's ``np.gradient`` of the stored positions over ``1 / rate_hz`` (to
+``VELOCITY_TOL_MPS``), and no speed exceeds ``MAX_SPEED_MPS``. Thread-safe: :mod:`factory.check`
+runs it in a pool.
 """
 
 from __future__ import annotations
@@ -48,6 +51,12 @@ log = logging.getLogger(__name__)
 _ALL_OUTCOMES: Final = tuple(o for per_source in OUTCOMES.values() for o in per_source)
 TIME_TOL_S: Final = 1e-6  # t_s is written as frame / rate_hz; JSON round-trips float64 exactly
 MIN_DEPTH_TOL_MM: Final = 0.5 + 1e-6  # min_depth_m may be unrounded; the image is rounded to 1 mm
+# Velocities are np.gradient of the positions in float64, which JSON round-trips exactly: any
+# difference beyond float rounding is a writer that stored something else.
+VELOCITY_TOL_MPS: Final = 1e-6
+# Faster than any pedestrian: world-class sprinters peak near 12.4 m/s (the factory drops raw tracks
+# faster than scene.plausibility.max_speed_mps, 7 m/s, before resampling).
+MAX_SPEED_MPS: Final = 12.0
 _PNG_SIGNATURE: Final = b"\x89PNG\r\n\x1a\n"
 _NAME_RE: Final = re.compile(r"[A-Za-z0-9_]+")  # scene names: no '.', '-', '/' (keys, shard names)
 
@@ -224,8 +233,32 @@ def check_meta(data: bytes, expect: Expectation) -> MetaCheck:
     out += _scalar_problems(meta, expect, result.bad)
     if result.n_frames is not None:
         result.arrays = _per_frame_arrays(meta, result.n_frames, out)
-    out += _timeline_problems(result.arrays, None if "rate_hz" in result.bad else meta["rate_hz"])
+    rate_hz = None if "rate_hz" in result.bad else meta["rate_hz"]
+    out += _timeline_problems(result.arrays, rate_hz)
+    out += _motion_problems(result.arrays, rate_hz)
     return result
+
+
+def _motion_problems(arrays: dict[str, np.ndarray], rate_hz: float | None) -> list[str]:
+    """Velocities that are not the positions' ``np.gradient``, and speeds no pedestrian reaches."""
+    if rate_hz is None or not {"x_m", "y_m", "vx_mps", "vy_mps"} <= arrays.keys() or len(arrays["x_m"]) < 2:
+        return []
+    out = []
+    for position, velocity in (("x_m", "vx_mps"), ("y_m", "vy_mps")):
+        expected = np.gradient(arrays[position], 1.0 / rate_hz)
+        error = np.abs(arrays[velocity] - expected)
+        bad = np.flatnonzero(error > VELOCITY_TOL_MPS)
+        if bad.size:
+            i = int(bad[0])
+            out.append(f"meta.json {velocity}[{i}] = {arrays[velocity][i]:.6g} m/s but the positions give "
+                       f"{expected[i]:.6g} m/s (np.gradient of {position} over 1 / rate_hz; {bad.size} such)")
+    speeds = np.hypot(arrays["vx_mps"], arrays["vy_mps"])
+    fast = np.flatnonzero(speeds > MAX_SPEED_MPS)
+    if fast.size:
+        i = int(fast[0])
+        out.append(f"meta.json speed at frame index {i} is {speeds[i]:.3g} m/s, faster than a pedestrian "
+                   f"({MAX_SPEED_MPS:g} m/s; {fast.size} such frames)")
+    return out
 
 
 def png_structure_problem(data: bytes, shape: tuple[int, int]) -> str | None:

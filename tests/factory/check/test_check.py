@@ -308,6 +308,31 @@ def test_bad_meta_field(dataset: Path, edit: Callable[[dict[str, Any]], None], e
     assert len(report.problems) == 1, report.text()
 
 
+def _teleport(meta: dict[str, Any], i: int, dx_m: float) -> None:
+    """Move the walker by ``dx_m`` from frame ``i`` on, velocities following the positions (the
+    factory's np.gradient): consistent, but no pedestrian moves like that."""
+    meta["x_m"] = [x + (dx_m if k >= i else 0.0) for k, x in enumerate(meta["x_m"])]
+    meta["vx_mps"] = np.gradient(np.asarray(meta["x_m"]), 1.0 / meta["rate_hz"]).tolist()
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (lambda m: m["vx_mps"].__setitem__(2, -2.5e9), ["meta.json vx_mps[2] = -2.5e+09 m/s but the positions give",
+                                                       "meta.json speed at frame index 2 is 2.5e+09 m/s"]),
+        (lambda m: m["vy_mps"].__setitem__(0, m["vy_mps"][0] + 0.01), ["meta.json vy_mps[0] = "]),
+        (lambda m: _teleport(m, 2, 1e9), ["meta.json speed at frame index 1 is 5e+09 m/s, faster than a pedestrian"]),
+    ],
+    ids=["velocity-1e9", "velocity-off", "teleport"],
+)
+def test_motion_must_follow_the_positions_at_a_pedestrian_speed(dataset: Path, edit, expected: list[str]) -> None:
+    edit_meta(dataset, edit)
+    report = check_dataset(dataset)
+    for fragment in expected:
+        assert_found(report, SHARD, KEY, fragment)
+    assert len(report.problems) == len(expected), report.text()
+
+
 def _encode(image: np.ndarray) -> bytes:
     return cv2.imencode(".png", image)[1].tobytes()
 
