@@ -58,6 +58,7 @@ class FactoryReport:
     resumed_units: int = 0
     skipped: dict[str, int] = field(default_factory=dict)
     outside_map: int = 0
+    near_plane_frames: int = 0  # frames whose nearest pixel is at camera.near_m (render_unit.near_plane_frames)
 
     @property
     def frames_per_s(self) -> float:
@@ -70,7 +71,8 @@ class FactoryReport:
             f"({self.bytes / 1e6:.1f} MB, {self.bytes / max(self.frames, 1) / 1e3:.1f} KB/frame); "
             f"rendered {self.rendered_frames} frames in {self.wall_s:.1f} s ({self.frames_per_s:.1f} frames/s); "
             f"resumed units: {self.resumed_units}; skipped pedestrians: {skipped}; "
-            f"tracks leaving the map: {self.outside_map}; output: {self.out_dir}"
+            f"tracks leaving the map: {self.outside_map}; frames at the camera's near plane: {self.near_plane_frames}; "
+            f"output: {self.out_dir}"
         )
 
 
@@ -209,9 +211,9 @@ def _make_dataset(
     _render_units(cfg, spec, units, records, partial_dir, report)
     parts = [(unit_paths(partial_dir, u.index)[0], records[u.index]) for u in units]
     shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
-    manifest = build_manifest(
-        fingerprint["config"], scene.inputs, shards, report.skipped, {"trajectories_leaving_map": report.outside_map}
-    )
+    near = sum(sample["near_plane_frames"] for record in records.values() for sample in record["samples"])
+    warnings = {"trajectories_leaving_map": report.outside_map, "frames_at_near_plane": near}
+    manifest = build_manifest(fingerprint["config"], scene.inputs, shards, report.skipped, warnings)
     crash_point("manifest")
     write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(manifest))
     crash_point("cleanup")
@@ -249,5 +251,6 @@ def _fill_from_manifest(report: FactoryReport, manifest: dict[str, Any], started
     report.bytes = totals["bytes"]
     report.shards = len(manifest["shards"])
     report.skipped = manifest.get("skipped", report.skipped)
+    report.near_plane_frames = manifest["warnings"]["frames_at_near_plane"]
     report.wall_s = time.perf_counter() - started
     return report

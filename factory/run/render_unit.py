@@ -171,7 +171,7 @@ class UnitRenderer:
                 size = sum(len(p) for p in payloads.values())
                 samples.append(
                     {"key": key, "source": posed.track.source, "split": posed.split, "frames": meta.n_frames,
-                     "bytes": size}
+                     "bytes": size, "near_plane_frames": near_plane_frames(depth_by_key[key], self.spec.camera)}
                 )
                 stats.bytes += size
                 stats.write_s += time.process_time() - written
@@ -184,6 +184,18 @@ class UnitRenderer:
         write_atomic(record_path, json.dumps(record, sort_keys=True).encode())
         stats.write_s += time.process_time() - started
         return record
+
+
+def near_plane_frames(depth_mm: np.ndarray, camera: CameraSpec) -> int:
+    """Frames whose nearest pixel is at the near plane (``camera.near_m``, 50 mm): something, usually
+    another person, touches the camera. Real annotation (Hotel has people 0.18-0.27 m apart), not a
+    bug, but worth a count for whoever filters training data.
+
+    Args:
+        depth_mm: (n_frames, H, W) uint16 millimetres.
+    """
+    near_mm = round(camera.near_m * 1000.0)
+    return int(np.count_nonzero(depth_mm.reshape(len(depth_mm), -1).min(axis=1) <= near_mm))
 
 
 def unit_paths(partial_dir: Path, index: int) -> tuple[Path, Path]:

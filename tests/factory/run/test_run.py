@@ -17,7 +17,9 @@ from factory.dataset.manifest import read_manifest
 from factory.dataset.reader import iter_trajectories
 from factory.dataset.samples import META_EXT, PER_FRAME_FIELDS, SampleMeta
 from factory.dataset.shards import iter_raw_samples
+from factory.render.camera import CameraSpec
 from factory.run.pipeline import build_population, run_factory
+from factory.run.render_unit import near_plane_frames
 from factory.scene.load import load_scene
 from tests.factory.conftest import with_scene, write_plain_scene
 
@@ -127,3 +129,21 @@ def test_bad_camera_value_names_the_key_and_writes_nothing(factory_cfg, tmp_path
     with pytest.raises(FactoryError, match="camera.hfov_deg"):
         run_factory(cfg)
     assert not (tmp_path / "bad").exists()
+
+
+def test_near_plane_frames_are_counted() -> None:
+    camera = CameraSpec(width_px=4, height_px=3)
+    depth = np.full((4, 3, 4), 7000, dtype=np.uint16)
+    depth[1, 0, 0] = 50  # at camera.near_m = 0.05 m
+    depth[2, 2, 3] = 51
+    depth[3] = 50
+    assert near_plane_frames(depth, camera) == 2
+
+
+def test_a_run_counts_frames_at_the_near_plane(factory_cfg) -> None:
+    # Hotel pedestrian 30 walks 0.18-0.27 m from a companion: every one of its 36 frames touches the
+    # near plane (at 64x48 the few pixel rays miss the clipped body, at 160x120 they hit it).
+    cfg = factory_cfg("+scene=hotel", "select.ped_ids=[30]", "camera.width_px=160", "camera.height_px=120")
+    report = run_factory(cfg)
+    assert report.near_plane_frames == read_manifest(report.out_dir)["warnings"]["frames_at_near_plane"] == 36
+    assert "frames at the camera's near plane: 36" in report.summary()
