@@ -44,7 +44,7 @@ from evaluate.video import write_episode_gif
 from evaluate.workers import EvalSpec, SceneSpec, Task, run_tasks
 from factory.render.camera import CameraSpec
 from factory.scene.geometry import walking_footprints
-from factory.sources.homography import load_homography
+from factory.sources.parsing import scene_homography
 from factory.sources.population import max_concurrent
 
 log = logging.getLogger(__name__)
@@ -120,7 +120,7 @@ def _scene_view(name: str, scene_cfg: DictConfig, data_root: Path, obstacles: tu
     image = homography = None
     if scene_cfg.reference_image and scene_cfg.homography:
         image = plt.imread(data_root / scene_cfg.reference_image)
-        homography = load_homography(data_root / scene_cfg.homography, scene_cfg.pixel_order)
+        homography = scene_homography(scene_cfg, data_root)
     return SceneView(name, image, homography, obstacles, bounds)
 
 
