@@ -6,7 +6,7 @@
   the tracks cover in pixels. A mirrored scene is refused with the setting to fix
   (``scene.homography_input`` for a ``.vsp`` source, ``scene.pixel_order`` otherwise) unless
   ``scene.accept_mirrored`` says to keep it.
-- :func:`walkway_report` / :func:`check_walkway`: the tracks, resampled at ``CHECK_RATE_HZ``, must
+- :func:`walkway_report` / :func:`check_walkway`: the tracks, sampled at ``CHECK_RATE_HZ``, must
   not stand in hand-authored geometry, nor outside the scene bounds: at most
   ``scene.walkway.max_in_box_fraction`` of the points inside the footprint of any one box that
   blocks walking (overhead boxes are exempt), at most ``scene.walkway.max_outside_bounds_fraction``
@@ -31,7 +31,7 @@ from factory.scene.geometry import Box
 from factory.scene.obstacles import Bounds, ObstacleMap
 from factory.sources.homography import Homography, handedness, image_box_px
 from factory.sources.parsing import image_size_px
-from factory.sources.tracks import TrackSet, resample_tracks
+from factory.sources.tracks import TrackSet, grid_frames
 
 if TYPE_CHECKING:
     from factory.config import SceneConfig
@@ -64,7 +64,7 @@ class WalkwayLimits:  # not frozen: a node of SceneConfig, which Hydra builds fr
 
 @dataclass(frozen=True)
 class WalkwayReport:
-    """Where a scene's track points stand (points of the tracks resampled at ``CHECK_RATE_HZ``).
+    """Where a scene's track points stand (:func:`track_points_m` at ``CHECK_RATE_HZ``).
 
     Attributes:
         points: number of track points.
@@ -140,17 +140,31 @@ def _image_region(
 
 
 def walkway_report(tracks: TrackSet, obstacles: ObstacleMap, boxes: Sequence[Box]) -> WalkwayReport:
-    """Fractions of the track points (resampled at ``CHECK_RATE_HZ``) in each blocking box, in map
-    obstacles and outside the bounds."""
-    grid = resample_tracks(tracks, CHECK_RATE_HZ).tracks
-    if not grid:
+    """Fractions of the track points (:func:`track_points_m` at ``CHECK_RATE_HZ``) in each blocking
+    box, in map obstacles and outside the bounds."""
+    xy = track_points_m(tracks, CHECK_RATE_HZ)
+    if not len(xy):
         return WalkwayReport(points=0)
-    xy = np.vstack([t.positions_m for t in grid])
     x, y = xy[:, 0], xy[:, 1]
     in_box = {box.name: float(np.mean(shapely.intersects_xy(shapely.Polygon(box.corners_m()), x, y)))
               for box in boxes if box.blocks_walking}
     return WalkwayReport(points=len(xy), in_box=in_box, in_obstacles=float(np.mean(obstacles.contains(xy))),
                          outside_bounds=float(np.mean(~obstacles.inside_bounds(xy))))
+
+
+def track_points_m(tracks: TrackSet, rate_hz: float) -> np.ndarray:
+    """Every track's position at the grid times ``k / rate_hz`` inside its span, interpolated
+    linearly between observations (the replay's PCHIP differs by centimetres, at 20x the cost).
+
+    Returns:
+        (N, 2) float64 world metres.
+    """
+    points = [np.empty((0, 2))]
+    for track in tracks.tracks:
+        times_s = grid_frames(float(track.times_s[0]), float(track.times_s[-1]), rate_hz) / rate_hz
+        times_s = np.clip(times_s, track.times_s[0], track.times_s[-1])
+        points.append(np.column_stack([np.interp(times_s, track.times_s, track.positions_m[:, k]) for k in (0, 1)]))
+    return np.vstack(points)
 
 
 def check_walkway(
