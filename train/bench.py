@@ -32,11 +32,11 @@ from omegaconf import DictConfig  # noqa: E402
 
 from common.paths import compose_config  # noqa: E402
 from train.config import register_configs, validate_train_config  # noqa: E402
-from train.data import WindowSpec, WindowStream, make_loader, plan_epoch  # noqa: E402
+from train.data import WindowStream, make_loader, plan_epoch  # noqa: E402
 from train.distributed import DistInfo, set_threads  # noqa: E402
-from train.loop import LossParams, batch_loss  # noqa: E402
+from train.loop import batch_loss  # noqa: E402
 from train.model import DeepSocNav  # noqa: E402
-from train.setup import index_run, model_spec, normaliser_for  # noqa: E402
+from train.setup import index_run, loss_params, model_spec, normaliser_for, window_spec  # noqa: E402
 
 log = logging.getLogger("train.bench")
 
@@ -51,7 +51,7 @@ def loader_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
     """Windows/s of the fine-tuning train loader (first batch excluded: it includes the pool fill)."""
     run = index_run(cfg)
     data = run.stages["finetune"]
-    spec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
+    spec = window_spec(cfg, run)
     plan = plan_epoch(data.train, spec, epoch=0, seed=cfg.seed, stride=cfg.data.train_stride, shuffle=True,
                       world_size=1, workers=cfg.data.workers, batch_size=cfg.data.batch_size, drop_last=True)
     stream = WindowStream(plan, 0, spec, normaliser_for(run, None), cfg.data.shuffle_pool, cfg.seed, 0,
@@ -76,7 +76,7 @@ def model_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
     batches of the fine-tuning split, read once beforehand (so no loading is timed; 3 warm-up steps)."""
     threads = set_threads(cfg.threads, DistInfo())
     run = index_run(cfg)
-    spec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
+    spec = window_spec(cfg, run)
     plan = plan_epoch(run.stages["finetune"].train, spec, epoch=0, seed=cfg.seed, stride=cfg.data.train_stride,
                       shuffle=True, world_size=1, workers=0, batch_size=cfg.data.batch_size, drop_last=True)
     stream = WindowStream(plan, 0, spec, normaliser_for(run, None), cfg.data.shuffle_pool, cfg.seed, 0,
@@ -84,7 +84,7 @@ def model_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
     batches = list(itertools.islice(make_loader(stream, 0, False, cfg.data.prefetch_batches), 16))
     model = DeepSocNav(model_spec(cfg, run))
     opt = torch.optim.Adam(model.parameters(), lr=1e-4, fused=True)
-    params = LossParams(cfg.loss.k, cfg.loss.beta_m / run.max_range_m, cfg.loss.c, cfg.loss.depth_reduction)
+    params = loss_params(cfg, run)
     device = torch.device("cpu")
 
     def step(batch: dict[str, torch.Tensor]) -> None:

@@ -66,7 +66,7 @@ class PolicyInputs:
     max_range_m: float
     pool: str
     pad_start: bool
-    coordinates: str = "world"
+    coordinates: str
 
     @property
     def input_hw(self) -> tuple[int, int]:

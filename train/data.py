@@ -51,8 +51,8 @@ class WindowSpec:
     pad_start: bool
     input_hw: tuple[int, int]
     pool: str
-    coordinates: str = "world"
-    target_steps: int = 1
+    coordinates: str
+    target_steps: int
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,7 @@ class LossParams:
     k: float
     beta: float
     c: float
-    depth_reduction: str = "mean"
+    depth_reduction: str
 
 
 @dataclass

@@ -51,7 +51,7 @@ def close_weight(min_p: torch.Tensor, beta: float, c: float) -> torch.Tensor:
 
 def deepsocnav_loss(
     velocity_pred: torch.Tensor, velocity: torch.Tensor, depth_pred: Optional[torch.Tensor],
-    next_depth: torch.Tensor, min_p: torch.Tensor, k: float, beta: float, c: float, depth_reduction: str = "mean",
+    next_depth: torch.Tensor, min_p: torch.Tensor, k: float, beta: float, c: float, depth_reduction: str,
 ) -> LossTerms:
     """The weighted loss of one batch (computed in float32 even under autocast).
 

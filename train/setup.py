@@ -12,8 +12,10 @@ from omegaconf import DictConfig
 
 from common.errors import ConfigError
 from train.checkpoint import LAST_NAME, POLICY_NAME, PRETRAIN_NAME, Checkpoint, SeenDataset, read_checkpoint
+from train.data import WindowSpec
 from train.index import TRAIN_SPLIT, StageData, native_camera, stage_data
 from train.inputs import PositionNormaliser, downscale_factors
+from train.loop import LossParams
 from train.model import ModelSpec
 from train.run_dir import CHECKPOINT_DIR, RunDirState
 
@@ -105,6 +107,19 @@ def index_run(cfg: DictConfig) -> RunData:
 
 def model_spec(cfg: DictConfig, run: RunData) -> ModelSpec:
     return ModelSpec.from_config(cfg.model, int(cfg.data.frames), run.input_hw)
+
+
+def window_spec(cfg: DictConfig, run: RunData) -> WindowSpec:
+    """How this run's trajectories become windows (``data.*``)."""
+    d = cfg.data
+    return WindowSpec(int(d.frames), bool(d.pad_start), run.input_hw, str(d.pool), str(d.coordinates),
+                      int(d.target_steps))
+
+
+def loss_params(cfg: DictConfig, run: RunData) -> LossParams:
+    """The loss settings (``loss.*``), beta in ``p`` units of this run's d_max."""
+    return LossParams(float(cfg.loss.k), float(cfg.loss.beta_m) / run.max_range_m, float(cfg.loss.c),
+                      str(cfg.loss.depth_reduction))
 
 
 def normaliser_for(run: RunData, resumed: Optional[Checkpoint]) -> PositionNormaliser:

@@ -42,7 +42,7 @@ from train.checkpoint import (
     save_checkpoint,
 )
 from train.config import validate_train_config
-from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
+from train.data import WindowStream, make_loader, plan_epoch
 from train.distributed import (
     DistInfo,
     all_reduce_sum,
@@ -55,11 +55,20 @@ from train.distributed import (
     shutdown_distributed,
 )
 from train.index import TrajectoryRef
-from train.loop import LossParams, Totals, train_epoch, validate
+from train.loop import Totals, train_epoch, validate
 from train.metrics_log import MetricsLog
 from train.model import DeepSocNav, count_parameters
 from train.run_dir import CHECKPOINT_DIR, CONFIG_NAME, RESULTS_NAME, RunDirState, prepare_run_dir, trim_logs
-from train.setup import STAGES, find_resume, index_run, load_resume, model_spec, normaliser_for
+from train.setup import (
+    STAGES,
+    find_resume,
+    index_run,
+    load_resume,
+    loss_params,
+    model_spec,
+    normaliser_for,
+    window_spec,
+)
 
 log = logging.getLogger(__name__)
 BEST_NAMES = {"pretrain": PRETRAIN_NAME, "finetune": POLICY_NAME}
@@ -145,10 +154,8 @@ class Trainer:
         self.net = DistributedDataParallel(self.model, device_ids=[device] if device.type == "cuda" else None) \
             if info.enabled else self.model
         self.amp = cfg.amp == "on" or (cfg.amp == "auto" and device.type == "cuda")
-        self.params = LossParams(cfg.loss.k, cfg.loss.beta_m / self.run_data.max_range_m, cfg.loss.c,
-                                 cfg.loss.depth_reduction)
-        self.window_spec = WindowSpec(int(cfg.data.frames), bool(cfg.data.pad_start), self.run_data.input_hw,
-                                      cfg.data.pool, cfg.data.coordinates, int(cfg.data.target_steps))
+        self.params = loss_params(cfg, self.run_data)
+        self.window_spec = window_spec(cfg, self.run_data)
         self.progress = dict(self.resumed.progress) if self.resumed else {
             "stage": STAGES[0], "epoch": 0, "stage_done": False, "completed_stages": [], "global_step": 0,
             "windows_seen": 0, "best_val": None, "best_epoch": -1}

@@ -70,8 +70,8 @@ class TrajectoryArrays:
 
 
 def trajectory_arrays(
-    traj: Trajectory, normaliser: PositionNormaliser, input_hw: tuple[int, int], pool: str, coordinates: str = "world",
-    target_steps: int = 1,
+    traj: Trajectory, normaliser: PositionNormaliser, input_hw: tuple[int, int], pool: str, coordinates: str,
+    target_steps: int,
 ) -> TrajectoryArrays:
     """Decode-side preparation: normalise depth and downscale it; coordinate features and targets."""
     meta = traj.meta

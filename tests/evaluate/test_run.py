@@ -31,7 +31,7 @@ def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames:
     )
     inputs = PolicyInputs(frames=frames, input_height_px=spec.in_height_px, input_width_px=spec.in_width_px,
                           native_height_px=height_px, native_width_px=width_px, max_range_m=7.0, pool="mean",
-                          pad_start=True)
+                          pad_start=True, coordinates="world")
     save_checkpoint(path, Checkpoint(model_spec=spec, model=DeepSocNav(spec).state_dict(), inputs=inputs,
                                      normaliser=PositionNormaliser(-12.0, 16.0, -12.0, 22.0), config={}, manifests={},
                                      seen=seen))

@@ -30,7 +30,7 @@ NORMALISER = PositionNormaliser(-3.0, 5.0, -10.0, 4.0)
 
 
 INPUTS = PolicyInputs(frames=3, input_height_px=12, input_width_px=16, native_height_px=24, native_width_px=32,
-                      max_range_m=7.0, pool="mean", pad_start=True)
+                      max_range_m=7.0, pool="mean", pad_start=True, coordinates="world")
 SEEN = (SeenDataset(stage="finetune", location="/x", manifest_sha256="ab" * 32, split="train", split_seed=0,
                     test_fraction=0.1, scenes=("hotel",)),)
 

@@ -21,7 +21,7 @@ def test_loss_terms_by_hand() -> None:
     d_pred = torch.zeros(2, 2, 2)
     d_true = torch.tensor([[[1.0, 1.0], [1.0, 1.0]], [[0.5, 0.5], [0.5, 0.5]]])  # pixel means 1 and 0.25
     min_p = torch.tensor([0.01, 0.9])  # first window is close: weight c = 2
-    terms = deepsocnav_loss(v_pred, v_true, d_pred, d_true, min_p, k=0.1, beta=0.07, c=2.0)
+    terms = deepsocnav_loss(v_pred, v_true, d_pred, d_true, min_p, k=0.1, beta=0.07, c=2.0, depth_reduction="mean")
     assert terms.velocity.item() == pytest.approx((2 * 1 + 1 * 25) / 2)
     assert terms.depth.item() == pytest.approx((2 * 1.0 + 1 * 0.25) / 2)
     assert terms.total.item() == pytest.approx(13.5 + 0.1 * 1.125)
@@ -29,6 +29,6 @@ def test_loss_terms_by_hand() -> None:
 
 def test_no_depth_head_means_no_depth_term() -> None:
     v = torch.ones(3, 2)
-    terms = deepsocnav_loss(v, v + 1, None, torch.rand(3, 4, 4), torch.zeros(3), k=0.1, beta=0.07, c=2.0)
+    terms = deepsocnav_loss(v, v + 1, None, torch.rand(3, 4, 4), torch.zeros(3), k=0.1, beta=0.07, c=2.0, depth_reduction="mean")
     assert terms.depth.item() == 0.0
     assert terms.total.item() == pytest.approx(terms.velocity.item()) == pytest.approx(4.0)

@@ -8,11 +8,11 @@ import torch
 from omegaconf import OmegaConf
 
 from train.config import ModelConfig
-from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
+from train.data import WindowStream, make_loader, plan_epoch
 from train.inputs import PositionNormaliser
 from train.loss import deepsocnav_loss
 from train.model import DeepSocNav, ModelSpec
-from train.setup import index_run, model_spec
+from train.setup import index_run, model_spec, window_spec
 
 
 @pytest.mark.parametrize("hw", [(60, 80), (24, 32), (13, 17)])
@@ -41,7 +41,7 @@ def test_t1_windows_and_model_see_one_frame(train_cfg) -> None:
     run = index_run(cfg)
     spec = model_spec(cfg, run)
     assert spec.frames == 1
-    wspec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
+    wspec = window_spec(cfg, run)
     data = run.stages["finetune"]
     plan = plan_epoch(data.train, wspec, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=0,
                       batch_size=4, drop_last=False)
@@ -56,7 +56,7 @@ def test_overfitting_a_tiny_batch_cuts_the_loss_tenfold(train_cfg) -> None:
     cfg = train_cfg()
     run = index_run(cfg)
     model = DeepSocNav(model_spec(cfg, run))
-    wspec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
+    wspec = window_spec(cfg, run)
     plan = plan_epoch(run.stages["finetune"].train, wspec, epoch=0, seed=0, stride=1, shuffle=True, world_size=1,
                       workers=0, batch_size=8, drop_last=True)
     stream = WindowStream(plan, 0, wspec, PositionNormaliser.from_points(run.boxes), 4, 0, 0)
@@ -66,7 +66,7 @@ def test_overfitting_a_tiny_batch_cuts_the_loss_tenfold(train_cfg) -> None:
     for _ in range(300):
         out = model(batch["frames"], batch["pos_goal"], batch["index"])
         loss = deepsocnav_loss(out["velocity"], batch["velocity"], out["next_depth"], batch["frames"][batch["next_index"]],
-                               batch["min_p"], k=0.1, beta=0.07, c=2.0).total
+                               batch["min_p"], k=0.1, beta=0.07, c=2.0, depth_reduction="mean").total
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -97,7 +97,7 @@ def test_shared_frame_training_step_equals_the_plain_one(train_cfg, depth_reduct
     cfg = train_cfg("model.decoder_channels=[8,4,4]")
     run = index_run(cfg)
     model = DeepSocNav(model_spec(cfg, run))
-    wspec = WindowSpec(cfg.data.frames, cfg.data.pad_start, run.input_hw, cfg.data.pool)
+    wspec = window_spec(cfg, run)
     plan = plan_epoch(run.stages["finetune"].train, wspec, epoch=0, seed=0, stride=1, shuffle=True, world_size=1,
                       workers=0, batch_size=12, drop_last=True)
     stream = WindowStream(plan, 0, wspec, PositionNormaliser.from_points(run.boxes), 4, 0, 0, run_length=4)

@@ -10,7 +10,7 @@ from tests.train.conftest import SYNTHETIC_LAYOUT
 from train.data import WindowSpec, plan_epoch
 from train.index import TrajectoryRef, budgeted, fraction_of, in_fraction, is_validation, scan_datasets, stage_data
 
-SPEC = WindowSpec(frames=3, pad_start=True, input_hw=(24, 32), pool="mean")
+SPEC = WindowSpec(frames=3, pad_start=True, input_hw=(24, 32), pool="mean", coordinates="world", target_steps=1)
 
 
 def _refs(n: int, shards: int) -> list[TrajectoryRef]:

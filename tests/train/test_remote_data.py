@@ -22,7 +22,7 @@ from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
 from train.index import StageData, TrajectoryRef, scan_datasets, stage_data
 from train.inputs import PositionNormaliser
 
-SPEC = WindowSpec(frames=3, pad_start=False, input_hw=(24, 32), pool="mean")
+SPEC = WindowSpec(frames=3, pad_start=False, input_hw=(24, 32), pool="mean", coordinates="world", target_steps=1)
 
 
 @pytest.fixture(scope="module")

@@ -113,7 +113,7 @@ def _decode_ped(depth_frame_mm: float) -> tuple[int, int]:
 def test_pipeline_windows_are_right_and_complete(tiny_root: Path, workers: int) -> None:
     refs, _ = scan_datasets([tiny_root / "tiny-real"], source="real", scenes=None)
     assert sorted(r.key for r in refs) == [f"tiny_real_{p:06d}" for p in range(1, 8)]  # test split excluded
-    spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean")
+    spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean", coordinates="world", target_steps=1)
     plan = plan_epoch(refs, spec, epoch=0, seed=0, stride=1, shuffle=True, world_size=1, workers=workers,
                       batch_size=1, drop_last=False)
     normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
@@ -142,7 +142,7 @@ def test_pipeline_matches_the_factory_reader(tiny_root: Path) -> None:
     refs, _ = scan_datasets([tiny_root / "tiny-real"], source="real", scenes=None)
     normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
     traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta.ped_id == 5)
-    arrays = trajectory_arrays(traj, normaliser, (12, 16), "mean")
+    arrays = trajectory_arrays(traj, normaliser, (12, 16), "mean", "world", 1)
     p = traj.depth_mm.astype(np.float32) / np.float32(traj.meta.max_range_m * 1000.0)  # the README's p
     np.testing.assert_allclose(arrays.p, p.reshape(-1, 12, 2, 16, 2).mean(axis=(2, 4)), atol=1e-6)
     assert arrays.min_p.tolist() == pytest.approx((traj.meta.min_depth_m / 7.0).tolist())
@@ -164,7 +164,7 @@ def test_refs_know_their_shard_and_extent(tiny_root: Path) -> None:
 def _windows_in_a_sweep_job(root: str) -> int:
     """Run a 1-worker loader inside a joblib/loky job process (how `hydra/launcher=parallel` runs jobs)."""
     refs, _ = scan_datasets([Path(root) / "tiny-real"], source="real", scenes=None)
-    spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean")
+    spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean", coordinates="world", target_steps=1)
     plan = plan_epoch(refs, spec, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=1,
                       batch_size=4, drop_last=False)
     stream = WindowStream(plan, 0, spec, PositionNormaliser.from_points(r.box_m for r in refs), 3, 0, 0, drop_last=False)
@@ -186,8 +186,8 @@ def test_ego_coordinates_turn_goal_and_target_into_the_heading_frame(tiny_root: 
     refs, _ = scan_datasets([tiny_root / "tiny-real"], source="real", scenes=None)
     normaliser = PositionNormaliser.from_points(r.box_m for r in refs)
     traj = next(t for t in iter_trajectories(tiny_root / "tiny-real", split="train") if t.meta.ped_id == 5)
-    world = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean")
-    ego = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean", coordinates="ego")
+    world = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean", "world", 1)
+    ego = trajectory_arrays(traj, normaliser, NATIVE_HW, "mean", "ego", 1)
     np.testing.assert_array_equal(ego.p, world.p)
     for t in (0, 3, len(ego.frame) - 2):
         heading = heading_of(5, t)
