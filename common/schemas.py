@@ -13,6 +13,8 @@ flag. :func:`to_typed` turns a composed node back into the dataclass.
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
@@ -72,3 +74,60 @@ def to_typed(schema: type[T], node: Any, key: str) -> T:
         if exc.key == key or exc.key.startswith(f"{key}."):
             raise
         raise ConfigError(f"{key}.{exc.key}", exc.problem) from None
+
+
+
+def _schema_fields(node: DictConfig) -> tuple[str, ...] | None:
+    """The keys ``node``'s schema declares (a dataclass node's fields), or None for a free mapping."""
+    schema = node._metadata.object_type
+    return tuple(f.name for f in dataclasses.fields(schema)) if dataclasses.is_dataclass(schema) else None
+
+
+def _walk_keys(node: Any, path: str, found: tuple[list[str], list[str]], skip: tuple[str, ...] = ()) -> None:
+    """Collect the dotted keys under ``node`` into ``found``: (those its schemas declare, those they do not)."""
+    valid, unknown = found
+    if isinstance(node, ListConfig):
+        for index in range(len(node)):
+            _walk_keys(node._get_node(index), f"{path}[{index}]", found)
+        return
+    if not isinstance(node, DictConfig) or node._is_none() or node._is_missing():
+        return
+    fields = _schema_fields(node)
+    for key in (k for k in node.keys() if k not in skip):
+        full = f"{path}.{key}" if path else str(key)
+        if fields is not None and key not in fields:
+            unknown.append(full)
+            continue
+        valid.append(full)
+        _walk_keys(node._get_node(key), full, found)
+
+
+def _similarity(a: str, b: str) -> float:
+    """How alike two dotted keys are: the whole key and its last part (``widht_px`` ~ ``camera.width_px``)."""
+    whole = difflib.SequenceMatcher(None, a, b).ratio()
+    return whole + difflib.SequenceMatcher(None, a.rsplit(".", 1)[-1], b.rsplit(".", 1)[-1]).ratio()
+
+
+def check_known_keys(cfg: DictConfig, skip: tuple[str, ...] = ("hydra",)) -> None:
+    """Refuse a composed config that holds a key its schemas do not declare.
+
+    Hydra applies a ``+key=value`` override with ``force_add``, which lifts the struct flag that
+    closes a structured config, so ``+camera.widht_px=10`` composes without a word. Every node
+    composed from a schema keeps its dataclass as ``object_type``, so the keys it does not declare
+    are found here. Mappings typed ``dict[str, ...]`` (``ray.runtime_env``, ``policies``) take any key.
+
+    Args:
+        cfg: the composed config.
+        skip: top-level keys not checked (Hydra's own node).
+
+    Raises:
+        ConfigError: naming the first unknown key and the closest valid one.
+    """
+    valid: list[str] = []
+    unknown: list[str] = []
+    _walk_keys(cfg, "", (valid, unknown), skip)
+    if unknown:
+        bad = unknown[0]
+        closest = max(valid, key=lambda k: _similarity(bad, k), default=None)
+        hint = f"; the closest valid key is {closest}" if closest else ""
+        raise ConfigError(bad, f"unknown key (no schema declares it, and a '+' override cannot add one){hint}")

@@ -11,6 +11,8 @@ defaults:
   - camera: default     # the factory's camera and bodies: must be the datasets' (checked)
   - humans: default
   - policies: [orca, sfm, gt, cv]
+  - override hydra/callbacks: closed  # unknown keys refused before anything is written
+  - override hydra/help: socnav
   - _self_
 
 datasets:
@@ -54,6 +56,10 @@ workers: 1
 progress: true
 
 hydra:
+  help:
+    header: |
+      socnav-evaluate (python -m evaluate.run): closed-loop evaluation of policies on factory datasets' test split.
+        socnav-evaluate policies=[orca,sfm,gt,cv] workers=2     a report under outputs/evaluate/<time>/report
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

@@ -10,6 +10,8 @@ defaults:
   - _self_
   - preset: cpu
   - experiment: null
+  - override hydra/callbacks: closed  # unknown keys refused before anything is written
+  - override hydra/help: socnav
 
 # Top-level keys (seed, device, amp, threads, resume, overwrite, stop_after_epochs, log_every, progress,
 # out_dir) and the groups model/, data/, loss/ and optim keep their defaults in their schemas
@@ -32,8 +34,13 @@ stages:
     lr: 0.0001
 
 hydra:
+  help:
+    header: |
+      socnav-train (python -m train.run): the DeepSocNav trainer (pre-training on synthetic, fine-tuning on real).
+        socnav-train out_dir=runs/a         a run dir; the same command again resumes it (README.md, "Try it small")
   run:
-    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
+    # The run directory: out_dir when given (so its run.log and .hydra/ are inside it), else a new one.
+    dir: ${socnav.first_set:${out_dir},outputs/train/${now:%Y-%m-%d_%H-%M-%S}}
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.override_dirname}

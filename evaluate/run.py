@@ -1,4 +1,5 @@
-"""``python -m evaluate.run policies=[orca,sfm,gt,cv]``: closed-loop evaluation into a report directory.
+"""``python -m evaluate.run policies=[orca,sfm,gt,cv]`` (console script ``socnav-evaluate``): closed-loop
+evaluation into a report directory.
 
 Thin Hydra entry point over :func:`evaluate.evaluation.run_evaluation`; the report goes to
 ``out_dir`` (default: ``report/`` inside Hydra's run directory, ``outputs/evaluate/<time>/``).
@@ -8,25 +9,26 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from typing import Final
 
-import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from common.cli import run_job
-from common.paths import CONF_DIR
+from common.cli import hydra_app
 from evaluate.config import register_configs
 
 log = logging.getLogger("evaluate.run")
-register_configs()
+# An evaluation does not resume: the same command runs it again from the start.
+INTERRUPTED: Final = "interrupted: no report written; re-run the same command to evaluate again"
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="evaluate", version_base="1.3")
+@hydra_app("evaluate", register_configs, log, hint=INTERRUPTED)
 def main(cfg: DictConfig) -> None:
+    """Evaluate the configured policies, log their summary lines and the report's path."""
     from evaluate.evaluation import run_evaluation
 
     out_dir = Path(cfg.out_dir).expanduser().resolve() if cfg.out_dir else Path(HydraConfig.get().runtime.output_dir) / "report"
-    result = run_job(lambda: run_evaluation(cfg, out_dir), log)
+    result = run_evaluation(cfg, out_dir)
     for label, s in result.summary.items():
         log.info(
             "%-20s social %.3f  collisions %.3f  success %.2f  ADE %.2f m  FDE %.2f m  (%d episodes)",

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from common.errors import FactoryError
+from common.processes import spawning_workers, stop_workers
 from evaluate.episodes import run_episode
 from evaluate.metrics import ObstacleContact, standard_measures
 from evaluate.policies import PlannerConfig, Policy, PolicyContext
@@ -206,13 +207,17 @@ def run_tasks(spec: EvalSpec, tasks: Sequence[Task], workers: int) -> Iterator[E
     context = multiprocessing.get_context("spawn")  # never fork a process that may hold a client
     with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=context, initializer=_init_worker,
                              initargs=(spec,)) as pool:
-        pending: dict[Future, Task] = {pool.submit(_run_in_worker, t): t for t in tasks}
+        with spawning_workers():  # Ctrl-C: the workers ignore it, this process stops them
+            pending: dict[Future, Task] = {pool.submit(_run_in_worker, t): t for t in tasks}
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
                     task = pending.pop(future)
                     yield _guarded(spec, task, future.result)
+        except (KeyboardInterrupt, GeneratorExit):
+            stop_workers(pool)
+            raise
         finally:
             for future in pending:
                 future.cancel()

@@ -1,4 +1,5 @@
-"""``python -m factory.preview +scene=hotel out_dir=DIR``: look at a scene before rendering it.
+"""``python -m factory.preview +scene=hotel out_dir=DIR`` (console script ``socnav-preview``): look at a scene
+before rendering it.
 
 Writes into ``out_dir``:
 - ``<scene>_top.png``: the dataset's ``reference.png`` with the obstacle polygons, the authored
@@ -14,7 +15,6 @@ import logging
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import hydra
 import matplotlib
 
 matplotlib.use("Agg")
@@ -22,17 +22,16 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from common.cli import run_job  # noqa: E402
+from common.cli import hydra_app  # noqa: E402
 from common.errors import ConfigError, FactoryError  # noqa: E402
 from common.geometry import polyline_length_m  # noqa: E402
-from common.paths import CONF_DIR, resolve_data_root  # noqa: E402
+from common.paths import resolve_data_root  # noqa: E402
 from factory.config import SceneConfig, register_configs, validate_camera  # noqa: E402
 
 if TYPE_CHECKING:
     from factory.scene.load import Scene
 
 log = logging.getLogger("factory.preview")
-register_configs()
 
 
 def _to_pixels(scene_cfg: SceneConfig, data_root: Path, xy: np.ndarray) -> np.ndarray:
@@ -125,10 +124,10 @@ def run_preview(cfg: DictConfig) -> list[Path]:
     return [top, strip]
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="factory", version_base="1.3")
+@hydra_app("factory", register_configs, log, hint="interrupted")
 def main(cfg: DictConfig) -> None:
-    paths = run_job(lambda: run_preview(cfg), log)
-    for path in paths:
+    """Draw the scene's top view and depth strip into ``out_dir``."""
+    for path in run_preview(cfg):
         log.info("wrote %s", path)
 
 

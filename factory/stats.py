@@ -399,6 +399,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     return 1 if args.check and failures else 0
 
 
-if __name__ == "__main__":
+def cli() -> int:
+    """Console script ``socnav-stats`` (and ``python -m factory.stats``): :func:`main` on ``sys.argv``, warnings
+    logged; Ctrl-C is one line, exit 130."""
+    from common.cli import interruptible
+
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
-    sys.exit(main())
+    return interruptible(main, hint="interrupted")
+
+
+if __name__ == "__main__":
+    sys.exit(cli())

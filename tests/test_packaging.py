@@ -5,7 +5,7 @@ where :mod:`common.paths` finds them when no checkout is around the package. The
 builds the wheel ``pip install .`` would build (an isolated build: pip fetches setuptools, as for
 a user), installs it into a fresh virtual environment (with this environment's packages visible,
 so torch is not installed again) inside an unrelated git repository, and runs the entry points
-from a directory of that repository (~20 s).
+from a directory of that repository, as console scripts and with ``python -m`` (~25 s).
 """
 
 from __future__ import annotations
@@ -44,7 +44,9 @@ def test_pyproject_lists_every_package_and_maps_the_data() -> None:
 
 
 def _run(python: Path, args: list[str], cwd: Path, env: dict[str, str]) -> str:
-    done = subprocess.run([str(python), *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    """Run ``python args...``, or the console script ``args[0]`` of python's venv when it starts with ``socnav-``."""
+    command = [str(python.parent / args[0]), *args[1:]] if args[0].startswith("socnav-") else [str(python), *args]
+    done = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, f"{' '.join(args)} failed ({done.returncode}):\n{done.stdout}\n{done.stderr}"
     return done.stdout + done.stderr
 
@@ -91,14 +93,36 @@ def test_installed_wheel_runs_every_entry_point_from_anywhere(tmp_path: Path, da
     assert Path(conf_dir) == site_dir / "common" / "data" / "conf" and (Path(scenes_dir) / "hotel").is_dir()
 
     tiny = ["camera.width_px=32", "camera.height_px=24", "progress=false"]
-    _run(python, ["-m", "factory.run", "+scene=hotel", "select.max_pedestrians=1", *tiny, "out_dir=ds"], work, env)
+    _run(python, ["socnav-factory", "+scene=hotel", "select.max_pedestrians=1", *tiny, "out_dir=ds"], work, env)
     manifest = json.loads((work / "ds" / "manifest.json").read_text())
     assert manifest["pedestrians"] == 1
     assert manifest["code_version"] == "0.1.0", "the package version, not the enclosing repository's commit"
     _run(python, ["-m", "factory.check", "ds"], work, env)
+    _run(python, ["socnav-check", "ds"], work, env)
+    assert "biwi hotel" in _run(python, ["socnav-stats", "ds", "--biwi", "hotel"], work, env)
     assert "biwi hotel" in _run(python, ["-m", "factory.stats", "ds", "--biwi", "hotel"], work, env)
-    _run(python, ["-m", "factory.preview", "+scene=hotel", *tiny, "preview.count=1", "out_dir=preview"], work, env)
+    _run(python, ["socnav-preview", "+scene=hotel", *tiny, "preview.count=1", "out_dir=preview"], work, env)
     assert sorted(p.name for p in (work / "preview").iterdir()) == ["hotel_depth_strip.png", "hotel_top.png"]
-    assert "stages:" in _run(python, ["-m", "train.run", "--cfg", "job"], work, env)
-    assert "episodes:" in _run(python, ["-m", "evaluate.run", "--cfg", "job"], work, env)
-    assert (work / "outputs" / "hydra").is_dir(), "Hydra's run dirs go to the launch directory"
+    for app, key in (("train", "stages:"), ("evaluate", "episodes:")):
+        assert key in _run(python, ["-m", f"{app}.run", "--cfg", "job"], work, env)
+        assert key in _run(python, [f"socnav-{app}", "--cfg", "job"], work, env)
+    _run(python, ["-m", "factory.run", "+scene=hotel", "select.max_pedestrians=1", *tiny, "out_dir=ds"], work, env)
+    log_dir = work / "outputs" / "logs"
+    assert sorted(p.name for p in (work / "outputs").iterdir()) == ["logs"], "one log place, no dir per call"
+    assert sorted(p.name for p in log_dir.iterdir()) == ["factory.log"]
+    assert log_dir.joinpath("factory.log").read_text().count("already complete") == 1, "appended, run after run"
+    for script, typed, offered in (("socnav-factory", "+sc", "+scene="), ("socnav-train", "preset=p", "preset=paper"),
+                                   ("socnav-evaluate", "episodes.max_e", "episodes.max_episodes=")):
+        assert _bash_completion(python.parent, script, typed, work, env) == [offered]
+
+
+def _bash_completion(bin_dir: Path, script: str, typed: str, cwd: Path, env: dict[str, str]) -> list[str]:
+    """What bash offers for ``<script> <typed><TAB>`` once Hydra's completion is installed as documented
+    (``eval "$(<script> -sc install=bash)"``), run in a real bash with the console scripts on PATH."""
+    line = f"{script} {typed}"
+    program = (f'eval "$({script} -sc install=bash)"; COMP_LINE={line!r}; COMP_POINT=${{#COMP_LINE}}; '
+               'COMP_CWORD=1; hydra_bash_completion; printf "%s\\n" "${COMPREPLY[@]}"')
+    done = subprocess.run(["bash", "-c", program], cwd=cwd, env={**env, "PATH": f"{bin_dir}:{env['PATH']}"},
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()

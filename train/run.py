@@ -1,7 +1,9 @@
-"""``python -m train.run [-m experiment=full,noAux,T1,halfPreTrain,noPreTrain] [preset=cpu|paper]``.
+"""``python -m train.run [-m experiment=full,noAux,T1,halfPreTrain,noPreTrain] [preset=cpu|paper]`` (console
+script ``socnav-train``).
 
 Thin Hydra entry point over :func:`train.trainer.train`. Under ``torchrun`` every rank runs this;
-rank 0's run directory is used by all (pass ``hydra.run.dir=...`` so they also share Hydra's logs).
+rank 0's run directory is used by all (pass ``out_dir=...`` so they also share Hydra's logs: the run
+directory is ``out_dir`` when it is given, ``conf/train.yaml``).
 """
 
 from __future__ import annotations
@@ -15,23 +17,20 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import logging  # noqa: E402
 
-import hydra  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from common.cli import run_job  # noqa: E402
-from common.paths import CONF_DIR  # noqa: E402
+from common.cli import hydra_app  # noqa: E402
 from train.config import register_configs  # noqa: E402
 
 log = logging.getLogger("train.run")
-register_configs()
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="train", version_base="1.3")
+@hydra_app("train", register_configs, log)
 def main(cfg: DictConfig) -> None:
+    """Train (or resume, or report "already complete") and log the run's summary."""
     from train.trainer import train
 
-    report = run_job(lambda: train(cfg), log)
-    log.info("%s", report.summary())
+    log.info("%s", train(cfg).summary())
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
-"""``python -m factory.check <dataset dir | manifest.json | URL> [--fast] [--workers N]``: the command line
-over :func:`factory.check.dataset.check_dataset` (exit 0 clean, 1 problems found, 2 bad usage)."""
+"""``python -m factory.check <dataset dir | manifest.json | URL> [--fast] [--workers N]`` (console script
+``socnav-check``): the command line over :func:`factory.check.dataset.check_dataset` (exit 0 clean, 1 problems
+found, 2 bad usage, 130 interrupted)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import os
 import sys
 from collections.abc import Sequence
 
+from common.cli import interruptible
 from common.errors import FactoryError
 from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset
 
@@ -31,5 +33,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     return EXIT_OK if report.ok else EXIT_PROBLEMS
 
 
+def cli() -> int:
+    """Console script ``socnav-check``: :func:`main` on ``sys.argv``; Ctrl-C is one line, exit 130."""
+    return interruptible(main, hint="interrupted")
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli())

@@ -4,7 +4,8 @@ Results arrive as units finish; the caller needs no order (outputs are per unit)
 fails the run with the unit and its error named; a worker process that dies (killed, segfault)
 fails it with the units that were in flight. Workers die with the run: a run killed outright
 (SIGKILL, the OOM killer) leaves no orphaned worker rendering into its ``.partial/`` (where it
-would race the resumed run) or idling forever.
+would race the resumed run) or idling forever; a run interrupted (Ctrl-C) stops them at once, and
+they never print a traceback of their own (:mod:`common.processes`).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from common.errors import FactoryError
+from common.processes import spawning_workers, stop_workers
 from factory.run.render_unit import WorldSpec, init_worker, run_unit_in_worker, run_units_inline
 from factory.run.units import WorkUnit, longest_first
 
@@ -57,15 +59,19 @@ def run_local(
         max_workers=min(workers, len(units)), mp_context=context, initializer=_init_pool_worker,
         initargs=(spec, os.getpid()),
     ) as pool:
-        pending: dict[Future, WorkUnit] = {
-            pool.submit(run_unit_in_worker, u, partial_dir): u for u in longest_first(units)
-        }
+        with spawning_workers():
+            pending: dict[Future, WorkUnit] = {
+                pool.submit(run_unit_in_worker, u, partial_dir): u for u in longest_first(units)
+            }
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in sorted(done, key=lambda f: pending[f].index):
                     unit = pending.pop(future)
                     yield unit, _result(future, unit, pending)
+        except (KeyboardInterrupt, GeneratorExit):  # interrupted, or the caller stopped reading
+            stop_workers(pool)
+            raise
         finally:
             for future in pending:
                 future.cancel()

@@ -1,0 +1,52 @@
+"""Worker process pools that a Ctrl-C stops cleanly.
+
+Ctrl-C sends SIGINT to the terminal's whole foreground process group: the run's process and its
+workers. Each worker would print its own ``KeyboardInterrupt`` traceback, and the pool would wait
+for the units in flight before the run could exit. Here workers are started with SIGINT blocked
+(:func:`spawning_workers`: a child inherits the signal mask of the thread that starts it, through
+``exec`` too, so the mask holds from a worker's first instruction and the signal never reaches
+it), and the run's process, which alone turns the interrupt into one line (:mod:`common.cli`),
+stops them at once (:func:`stop_workers`). A Ctrl-C that arrives while workers are being started
+waits, pending, and interrupts the run right after. Whatever a worker was writing is a temporary
+file, removed or rewritten when the run is resumed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import signal
+import threading
+from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
+
+log = logging.getLogger(__name__)
+
+
+@contextlib.contextmanager
+def spawning_workers() -> Iterator[None]:
+    """Around the calls that start a pool's processes (``pool.submit``): they start with SIGINT blocked.
+
+    The pool's own threads started here (its manager thread) block it too; this process's main
+    thread takes a SIGINT that arrives meanwhile as soon as the block ends. Outside the main thread
+    (which alone receives Python's KeyboardInterrupt) it does nothing.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate ``pool``'s worker processes now and drop its queued work (an interrupted run does not
+    wait for the tasks in flight)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # pid -> Process (CPython's)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    pool.shutdown(wait=False, cancel_futures=True)
+    log.debug("stopped %d worker process(es)", len(processes))
