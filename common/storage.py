@@ -86,6 +86,13 @@ def base_name(location: Location) -> str:
     return str(location).rstrip("/").rsplit("/", 1)[-1]
 
 
+def parent(location: Location) -> Location:
+    """The directory that holds a path or URL."""
+    if is_remote(location):
+        return str(location).rstrip("/").rsplit("/", 1)[0]
+    return Path(location).parent
+
+
 def open_binary(location: Location, buffering: int = -1) -> BinaryIO:
     """Open a file for reading bytes (``fsspec.open(url, "rb")`` for a URL). The caller closes it."""
     if is_remote(location):

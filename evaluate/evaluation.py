@@ -10,6 +10,7 @@ episodes; then run the tasks (workers), and write the report: ``report.md``, ``r
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from collections.abc import Sequence
@@ -156,8 +157,9 @@ def run_evaluation(cfg: DictConfig, out_dir: Path) -> EvaluationResult:
     )
     tasks = [Task(e.label, episode.index) for episode in episodes for e in entries]
     records: list[EpisodeRecord] = []
-    with tqdm(total=len(tasks), unit="episode", desc="evaluate", disable=not cfg.progress, dynamic_ncols=True) as bar:
-        for record in run_tasks(spec, tasks, cfg.workers):
+    with tqdm(total=len(tasks), unit="episode", desc="evaluate", disable=not cfg.progress, dynamic_ncols=True) as bar, \
+            contextlib.closing(run_tasks(spec, tasks, cfg.workers)) as results:  # closed at once on Ctrl-C
+        for record in results:
             records.append(record)
             bar.update(1)
     order = {e.label: i for i, e in enumerate(entries)}

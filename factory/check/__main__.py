@@ -11,21 +11,27 @@ from collections.abc import Sequence
 
 from common.cli import interruptible
 from common.errors import FactoryError
-from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset
+from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset, check_shard
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: check a dataset, print the report; returns the exit status (0, 1 or 2)."""
     parser = argparse.ArgumentParser(prog="python -m factory.check", description="Verify a socnav-factory dataset.")
-    parser.add_argument("path", help="dataset directory or its manifest.json (or an fsspec URL of either)")
+    parser.add_argument("path", help="dataset directory, its manifest.json or one .tar shard (or an fsspec URL)")
     parser.add_argument("--fast", action="store_true", help="manifest, sizes and sha256 only (no decoding)")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1,
                         help="threads decoding depth PNGs or hashing shards (default: one per CPU)")
     args = parser.parse_args(argv)
     if args.workers < 1:
         parser.error("--workers must be >= 1")
+    one_shard = args.path.rstrip("/").endswith(".tar")
+    if one_shard and args.fast:
+        parser.error("--fast checks a dataset's manifest, sizes and hashes: give the dataset directory")
     try:
-        report = check_dataset(args.path, fast=args.fast, progress=True, workers=args.workers)
+        if one_shard:
+            report = check_shard(args.path, workers=args.workers)
+        else:
+            report = check_dataset(args.path, fast=args.fast, progress=True, workers=args.workers)
     except FactoryError as exc:
         sys.stderr.write(f"error: {exc}\n")
         return EXIT_USAGE

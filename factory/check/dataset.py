@@ -22,6 +22,9 @@ Checks (every problem is listed, with its shard, sample key or member, and what 
   with it. Per-shard sample and frame counts must equal the manifest's; with the manifest's own
   totals check this proves the per-scene/source/split totals.
 
+One shard (``python -m factory.check x.tar``, :func:`check_shard`): its structure and samples, and
+against its manifest entry when the manifest beside it lists it.
+
 Exit status: 0 clean, 1 problems found (listed on stdout), 2 usage error (no such path, not a
 dataset). ``--workers`` threads decode PNGs (or hash shards with ``--fast``) side by side; the
 report is the same, in the same order, for any number of workers.
@@ -49,7 +52,16 @@ from tqdm import tqdm
 from common import storage
 from common.hashing import sha256_file
 from common.storage import Location
-from factory.check.manifest import directory_problems, expectation, load_manifest, locate, manifest_entries
+from common.errors import InputFileError
+from factory.check.manifest import (
+    directory_problems,
+    expectation,
+    listed_entry,
+    load_manifest,
+    locate,
+    manifest_entries,
+    shard_name_entry,
+)
 from factory.check.report import CheckReport, ShardTally, count_problems, short_repr
 from factory.check.sample import Expectation, check_sample
 from factory.dataset.samples import SAMPLE_EXTS
@@ -207,7 +219,8 @@ class _Run:
     hashes: dict[str, Future] = field(default_factory=dict)  # --fast with a pool: name -> sha256 being computed
 
 
-def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
+def _check_shard_file(run: _Run, entry: dict[str, Any], listed: bool = True) -> None:
+    """Check one shard; ``listed``: against its manifest entry (size, sha256, counts), else on its own."""
     name, report = entry["name"], run.report
     path = storage.join(run.root, name)
     try:
@@ -220,7 +233,7 @@ def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
         return
     report.shards += 1
     report.bytes += size
-    if size != entry.get("bytes"):
+    if listed and size != entry.get("bytes"):
         report.add(name, None, f"size is {size} bytes, manifest says {short_repr(entry.get('bytes'))}")
     try:
         if run.fast:
@@ -231,12 +244,12 @@ def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
             digest = scan_shard(path, size, scanner, run.bar.update)
             report.samples += scanner.tally.samples
             report.frames += scanner.tally.frames
-            for message in count_problems(entry, scanner.tally):
+            for message in count_problems(entry, scanner.tally) if listed else ():
                 report.add(name, None, message)
     except OSError as exc:
         report.add(name, None, f"cannot be read ({exc.strerror or exc})")
         return
-    if digest != entry.get("sha256"):
+    if listed and digest != entry.get("sha256"):
         claimed = short_repr(entry.get("sha256"), 70)
         report.add(name, None, f"sha256 mismatch: the file's is {digest}, the manifest says {claimed}")
 
@@ -252,6 +265,40 @@ def _regular_sizes(root: Location, entries: list[dict[str, Any]]) -> dict[str, i
         if regular:
             sizes[entry["name"]] = size
     return sizes
+
+
+def check_shard(path: str | Path, workers: int = 1) -> CheckReport:
+    """Verify one shard file (local or a URL): its tar structure and every sample (full check).
+
+    If the ``manifest.json`` beside it lists it, the shard is checked against that entry as in
+    :func:`check_dataset` (size, sha256, sample and frame counts, the manifest config's camera and
+    rate); otherwise its samples must only agree with its name (``<scene>-<source>-<split>-<k>.tar``),
+    and the report says what could not be checked. Dataset-wide rules (the other shards, totals,
+    leftovers) are :func:`check_dataset`'s.
+
+    Raises:
+        InputFileError: no such shard file.
+    """
+    started = time.perf_counter()
+    root, name = storage.parent(path), storage.base_name(path)
+    if not storage.is_file(path):
+        raise InputFileError(path, "no such shard file")
+    report = CheckReport(root=str(path), fast=False)
+    manifest, entry = listed_entry(root, name)
+    listed = entry is not None
+    if entry is None:
+        report.note = "no manifest beside it lists it: its size, sha256 and counts are not checked"
+        entry = shard_name_entry(name, report)
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="check") if workers > 1 else None
+    try:
+        with tqdm(disable=True) as bar:
+            run = _Run(root, manifest, False, report, bar, pool, ahead=2 * workers if pool else 0)
+            _check_shard_file(run, entry, listed)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    report.elapsed_s = time.perf_counter() - started
+    return report
 
 
 def check_dataset(path: str | Path, fast: bool = False, progress: bool = False, workers: int = 1) -> CheckReport:

@@ -4,7 +4,8 @@
 numbering, totals equal to the sum of its entries) and returns those safe to open;
 :func:`directory_problems` finds unlisted ``*.tar`` and leftovers of interrupted runs
 (``*.tmp``, ``.partial/``); :func:`expectation` says what a shard's samples must contain.
-:func:`locate` and :func:`load_manifest` tell a usage error (not a dataset) from a damaged one.
+:func:`locate` and :func:`load_manifest` tell a usage error (not a dataset) from a damaged one;
+:func:`listed_entry` and :func:`shard_name_entry` give one shard what to be checked against.
 """
 
 from __future__ import annotations
@@ -126,6 +127,29 @@ def expectation(manifest: dict[str, Any], entry: dict[str, Any]) -> Expectation:
     return Expectation(scene=entry.get("scene"), source=entry.get("source"), split=entry.get("split"), config=known)
 
 
+def listed_entry(root: Location, name: str) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The readable socnav-factory manifest in ``root`` and shard ``name``'s entry in it; ``({}, None)``
+    when there is no such manifest or it does not list the shard."""
+    try:
+        manifest = json.loads(storage.read_bytes(storage.join(root, MANIFEST_NAME)))
+    except (OSError, ValueError, RecursionError):
+        return {}, None
+    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT or not isinstance(manifest.get("shards"), list):
+        return {}, None
+    entry = next((e for e in manifest["shards"] if isinstance(e, dict) and e.get("name") == name), None)
+    return (manifest, entry) if entry is not None else ({}, None)
+
+
+def shard_name_entry(name: str, report: CheckReport) -> dict[str, Any]:
+    """What a shard no manifest lists is checked against: the scene, source and split of its name (when
+    it follows ``<scene>-<source>-<split>-<k:06d>.tar``; otherwise a note in ``report`` says so)."""
+    parts = _SHARD_RE.fullmatch(name)
+    if parts is None:
+        report.note += "; its name is not <scene>-<source>-<split>-<k:06d>.tar: scene, source and split not checked"
+        return {"name": name}
+    return {"name": name, "scene": parts["scene"], "source": parts["source"], "split": parts["split"]}
+
+
 def directory_problems(root: Location, listed: set[str] | None, report: CheckReport) -> None:
     """Unlisted shards (unless ``listed`` is None: no readable manifest) and leftovers of interrupted runs."""
     for name in storage.list_names(root):
@@ -157,6 +181,8 @@ def locate(path: str | Path) -> tuple[Location, Location]:
     path = Path(path)
     if not path.exists():
         raise InputFileError(path, "no such file or directory")
+    if path.is_file() and path.name != MANIFEST_NAME:
+        raise InputFileError(path, f"a dataset directory, its {MANIFEST_NAME} or one of its .tar shards is expected")
     manifest_path = path / MANIFEST_NAME if path.is_dir() else path
     if not manifest_path.is_file():
         raise InputFileError(path, f"no {MANIFEST_NAME}: not a finished socnav-factory dataset")

@@ -66,6 +66,7 @@ class CheckReport:
         samples / frames: totals read from the shards (full check only).
         bytes: shard bytes hashed.
         elapsed_s: wall time of the check, seconds.
+        note: what could not be checked (one shard no manifest lists), shown after the summary.
     """
 
     root: Path | str
@@ -76,6 +77,7 @@ class CheckReport:
     frames: int = 0
     bytes: int = 0
     elapsed_s: float = 0.0
+    note: str = ""
 
     @property
     def ok(self) -> bool:
@@ -94,7 +96,8 @@ class CheckReport:
             fps = self.frames / self.elapsed_s if self.elapsed_s > 0 else 0.0
             what += f", {self.samples} samples, {self.frames} frames ({fps:.0f} frames/s)"
         verdict = "OK" if self.ok else f"FAILED with {len(self.problems)} problem(s)"
-        return f"{verdict}: {self.root} — {kind} of {what} in {self.elapsed_s:.2f} s"
+        note = f" ({self.note})" if self.note else ""
+        return f"{verdict}: {self.root} — {kind} of {what} in {self.elapsed_s:.2f} s{note}"
 
     def text(self) -> str:
         """The printed report: the summary line, then one line per problem."""

@@ -116,7 +116,7 @@ def _scalar_problems(meta: dict[str, Any], expect: Expectation, bad: set[str]) -
             bad.add(name)
             out.append(f"meta.json {name} = {short_repr(value)}: must be {kind}, {rule}")
     for name in ("scene", "source", "split"):
-        if name not in bad and meta[name] != getattr(expect, name):
+        if name not in bad and getattr(expect, name) is not None and meta[name] != getattr(expect, name):
             out.append(f"meta.json {name} = {short_repr(meta[name])} but the shard is {getattr(expect, name)!r}")
     if not {"source", "outcome"} & bad and meta["outcome"] not in OUTCOMES[meta["source"]]:
         out.append(f"meta.json outcome {meta['outcome']!r} is not valid for a {meta['source']} trajectory")

@@ -6,7 +6,9 @@ differ, unless ``overwrite=true``. Once ``manifest.json`` exists the dataset is 
 ``overwrite=true`` only ever clears a directory that holds a socnav-factory dataset (finished or
 not), in an order that keeps it recognisable as one and never leaves a manifest beside missing
 shards (:func:`clear_dataset_files`). A ``.partial/`` holding only temporaries (a run killed
-before it recorded its config) counts as empty.
+before it recorded its config) counts as empty. One run at a time: a run holds an exclusive lock on
+its directory (:func:`exclusive_out_dir`) from before its first write to its last, and a second run
+into the same directory is refused with one line.
 
 Test hook: :func:`crash_point` SIGKILLs the process at a named point of a run when
 ``$SOCNAV_FACTORY_KILL_AT`` says so (``tests/factory/run/test_resume.py`` uses it to kill a run
@@ -15,12 +17,15 @@ exactly there and resume it).
 
 from __future__ import annotations
 
+import contextlib
 import enum
+import fcntl
 import json
 import logging
 import os
 import shutil
 import signal
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Final
 
@@ -93,6 +98,35 @@ def _ensure_writable(out_dir: Path) -> None:
         probe.unlink()
     except OSError as exc:
         raise ConfigError("out_dir", f"cannot write to {out_dir}: {exc.strerror or exc}") from None
+
+
+@contextlib.contextmanager
+def exclusive_out_dir(out_dir: Path, where: str | None = None) -> Iterator[None]:
+    """Hold an exclusive lock on ``out_dir`` (created if missing) for a run's life.
+
+    The lock is ``flock`` on the directory itself: nothing is added to the dataset, and the kernel
+    releases it when the holder exits, however it exits (a killed run never leaves a stale lock).
+    A directory this created and left empty (a refused run) is removed again.
+
+    Raises:
+        ConfigError: ``out_dir`` cannot be created or written.
+        FactoryError: another run holds it.
+    """
+    where = where or str(out_dir)
+    created = not out_dir.exists()
+    _ensure_writable(out_dir)
+    handle = os.open(out_dir, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise FactoryError(f"out_dir {where} is being written by another factory run right now; wait for it "
+                               "to finish (then run this command again) or use another out_dir") from None
+        yield
+    finally:
+        os.close(handle)
+        if created and out_dir.is_dir() and not any(out_dir.iterdir()):
+            out_dir.rmdir()
 
 
 def is_dataset_dir(out_dir: Path) -> bool:

@@ -7,6 +7,7 @@ place only when complete, so a killed run never leaves a file that looks complet
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
 import tarfile
@@ -64,10 +65,12 @@ class ShardFile:
         os.replace(self.tmp_path, self.path)
 
     def abort(self) -> None:
-        """Discard the partial file."""
+        """Discard the partial file (also when closing it fails, e.g. on a full disk)."""
         try:
-            self._tar.close()
-            self._file.close()
+            with contextlib.suppress(OSError):  # a full disk takes no end-of-archive blocks either
+                self._tar.close()
+            with contextlib.suppress(OSError):
+                self._file.close()
         finally:
             self.tmp_path.unlink(missing_ok=True)
 

@@ -9,6 +9,7 @@ dataset made in a local staging directory the same way, then published (:mod:`fa
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import shutil
@@ -28,7 +29,14 @@ from common.storage import is_remote
 from factory.config import EXECUTION_KEYS, RayConfig, SyntheticConfig, validate_factory_config
 from factory.dataset.assemble import assemble_shards
 from factory.dataset.manifest import MANIFEST_NAME, build_manifest, code_version, manifest_bytes, read_manifest
-from factory.dataset.outdir import PARTIAL_DIR, OutDirState, crash_point, prepare_out_dir, remove_stale_temporaries
+from factory.dataset.outdir import (
+    PARTIAL_DIR,
+    OutDirState,
+    crash_point,
+    exclusive_out_dir,
+    prepare_out_dir,
+    remove_stale_temporaries,
+)
 from factory.dataset.publish import finish_complete, prepare_remote, publish, staging_dir
 from factory.dataset.samples import sample_key
 from factory.dataset.shards import write_atomic
@@ -172,17 +180,19 @@ def run_factory(cfg: DictConfig) -> FactoryReport:
     fingerprint = {"config": content_config(cfg), "code_version": code_version()}
     report = FactoryReport(out_dir=target, state="", skipped=skipped, outside_map=outside)
     if not is_remote(target):
-        return _make_dataset(cfg, scene, world, units, target, fingerprint, report, started)
+        with exclusive_out_dir(target):
+            return _make_dataset(cfg, scene, world, units, target, fingerprint, report, started)
     staging = staging_dir(cfg.staging_dir, target)
-    if prepare_remote(target, fingerprint, cfg.overwrite) is OutDirState.COMPLETE:
-        finish_complete(target, staging)
-        report.state = "already complete"
-        return _fill_from_manifest(report, read_manifest(target), started)
     where = f"{target} (staged in {staging})"
-    _make_dataset(cfg, scene, world, units, staging, fingerprint, report, started, where)
-    if report.state == "already complete":  # a run killed while publishing: its staged dataset is whole
-        report.state = "resumed"
-    publish(staging, target, fingerprint)
+    with exclusive_out_dir(staging, where):  # this machine's runs into one URL share its staging dir
+        if prepare_remote(target, fingerprint, cfg.overwrite) is OutDirState.COMPLETE:
+            finish_complete(target, staging)
+            report.state = "already complete"
+            return _fill_from_manifest(report, read_manifest(target), started)
+        _make_dataset(cfg, scene, world, units, staging, fingerprint, report, started, where)
+        if report.state == "already complete":  # a run killed while publishing: its staged dataset is whole
+            report.state = "resumed"
+        publish(staging, target, fingerprint)
     report.out_dir = target
     report.wall_s = time.perf_counter() - started
     return report
@@ -208,12 +218,17 @@ def _make_dataset(
     spec = WorldSpec.from_config(cfg, scene.name, scene.map_urdf, scene.ground_urdf, world)
     _render_units(cfg, spec, units, records, partial_dir, report)
     parts = [(unit_paths(partial_dir, u.index)[0], records[u.index]) for u in units]
-    shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
-    manifest = build_manifest(
-        fingerprint["config"], scene.inputs, shards, report.skipped, {"trajectories_leaving_map": report.outside_map}
-    )
-    crash_point("manifest")
-    write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(manifest))
+    try:
+        shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
+        manifest = build_manifest(
+            fingerprint["config"], scene.inputs, shards, report.skipped, {"trajectories_leaving_map": report.outside_map}
+        )
+        crash_point("manifest")
+        write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(manifest))
+    except OSError as exc:  # a full disk, a quota: the rendered units are kept in .partial/
+        raise FactoryError(f"out_dir {where or out_dir}: cannot write the shards ({exc.strerror or exc}); the "
+                           f"{len(units)} rendered units are kept: make room and run the same command again to "
+                           "finish") from None
     crash_point("cleanup")
     shutil.rmtree(partial_dir)
     report.state = "resumed" if report.resumed_units else "written"
@@ -235,11 +250,12 @@ def _render_units(
             results = run_ray(spec, todo, partial_dir, to_typed(RayConfig, cfg.ray, "ray"))
         else:
             results = run_local(spec, todo, partial_dir, cfg.workers)
-        for unit, record in results:
-            records[unit.index] = record
-            report.rendered_frames += unit.n_frames
-            bar.update(unit.n_frames)
-            crash_point("unit")  # test hook (factory.dataset.outdir): this unit's tar and record are committed
+        with contextlib.closing(results):  # an exception here (Ctrl-C) stops the workers at once
+            for unit, record in results:
+                records[unit.index] = record
+                report.rendered_frames += unit.n_frames
+                bar.update(unit.n_frames)
+                crash_point("unit")  # test hook (factory.dataset.outdir): this unit's tar and record are committed
 
 
 def _fill_from_manifest(report: FactoryReport, manifest: dict[str, Any], started: float) -> FactoryReport:

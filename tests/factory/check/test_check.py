@@ -25,7 +25,7 @@ import pytest
 from common.errors import InputFileError
 from common.paths import REPO_ROOT
 from factory.check import sample as sample_rules
-from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset
+from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset, check_shard
 from factory.check.report import CheckReport
 from factory.dataset.manifest import MANIFEST_NAME, read_manifest
 from factory.dataset.samples import SCALAR_FIELDS
@@ -374,3 +374,43 @@ def test_cli_exit_codes(dataset: Path, tmp_path: Path) -> None:
     ]
     missing = run(str(tmp_path / "nowhere"))
     assert missing.returncode == EXIT_USAGE and "no such file or directory" in missing.stderr
+
+
+# ---- one shard --------------------------------------------------------------------------------------
+
+
+def test_one_listed_shard_is_checked_against_its_manifest_entry(dataset: Path) -> None:
+    report = check_shard(dataset / SHARD)
+    assert report.ok and (report.shards, report.samples) == (1, 3) and report.note == "", report.text()
+    edit_meta(dataset, lambda m: m.__setitem__("split", "test"))  # the manifest entry is refreshed
+    edit_manifest(dataset, lambda m: next(e for e in m["shards"] if e["name"] == SHARD).update(samples=4))
+    damaged = check_shard(dataset / SHARD)
+    assert_found(damaged, SHARD, KEY, "meta.json split = 'test' but the shard is 'train'")
+    assert_found(damaged, SHARD, None, "manifest says 4 samples, the shard holds 3")
+    assert check_shard(dataset / "hotel-real-test-000000.tar").ok, "one damaged shard is not another's problem"
+
+
+def test_one_shard_without_a_manifest_is_checked_on_its_own(dataset: Path, tmp_path: Path) -> None:
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    shutil.copy(dataset / SHARD, alone / "hotel-real-test-000004.tar")  # named as a test shard
+    report = check_shard(alone / "hotel-real-test-000004.tar")
+    assert report.note == "no manifest beside it lists it: its size, sha256 and counts are not checked"
+    assert report.note in report.summary()
+    assert len(report.problems) == 3 and all("but the shard is 'test'" in p.message for p in report.problems)
+    shutil.copy(dataset / SHARD, alone / "x.tar")
+    assert check_shard(alone / "x.tar").ok
+
+
+def test_cli_takes_one_shard_and_says_what_it_expects(dataset: Path, tmp_path: Path) -> None:
+    def run(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "factory.check", *args], cwd=REPO_ROOT, capture_output=True,
+                              text=True, timeout=120)
+
+    shard = run(str(dataset / SHARD))
+    assert shard.returncode == EXIT_OK and shard.stdout.startswith(f"OK: {dataset / SHARD} — full check of 1 shards")
+    (tmp_path / "notes.txt").write_text("not a dataset\n")
+    other = run(str(tmp_path / "notes.txt"))
+    assert other.returncode == EXIT_USAGE
+    assert other.stderr == (f"error: {tmp_path / 'notes.txt'}: a dataset directory, its manifest.json or one of its "
+                            ".tar shards is expected\n")
