@@ -28,7 +28,7 @@ from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 from webdataset.tariterators import group_by_keys, tar_file_expander
 
 from common.storage import is_remote, open_binary
-from factory.dataset.samples import DEPTH_EXT, META_EXT, decode_sample
+from factory.dataset.samples import decode_sample
 from train.index import TrajectoryRef, unit_hash
 from train.inputs import PositionNormaliser
 from train.windows import Batch, batches, ordered_windows, pooled_windows, trajectory_arrays, window_ends
@@ -171,7 +171,7 @@ class WindowStream(IterableDataset):
             wds.select(lambda s: s["__key__"] in wanted),
         )
         for sample in pipeline:
-            traj = decode_sample({DEPTH_EXT: sample[DEPTH_EXT], META_EXT: sample[META_EXT]})
+            traj = decode_sample(sample)  # either sample schema (its members, keyed by extension)
             arrays = trajectory_arrays(traj, self.normaliser, self.spec.input_hw, self.spec.pool, self.spec.coordinates)
             yield arrays, wanted[sample["__key__"]].ends
 

@@ -11,13 +11,15 @@ Checks (every problem is listed, with its shard, sample key or member, and what 
 * **Tar structure**: headers are parsed here block by block (nothing is extracted), so truncation
   (inside a header, a member or the end-of-archive marker) and data hidden after the marker are
   reported, not raised. Only regular files with safe names; no duplicate keys within or across
-  shards; members of a sample consecutive; only ``depth.png`` and ``meta.json`` members. Any
-  other member (``.pyd``, ``.pickle``, ``.pth``...) is reported and never read, let alone loaded.
+  shards; members of a sample consecutive; only ``depth.png16`` (a schema-1 sample: ``depth.png``)
+  and ``meta.json`` members. Any other member (``.pyd``, ``.pickle``, ``.pth``...) is reported and
+  never read, let alone loaded.
 * **Samples** (:mod:`factory.dataset.samples` is the schema): exactly the documented fields with their
   types and lengths, finite numbers (``json.loads`` accepts NaN and Infinity, so they are looked
   for), valid and consistent scene/source/split/outcome/key, contiguous frames with
   ``t_s == frame / rate_hz``; the PNG's chunk CRCs and header (16-bit greyscale of shape
-  ``(n_frames * height_px, width_px)``) are checked before it is decoded once, then the depth is
+  ``(n_frames * height_px, width_px)``; schema 2: its ``socnav-depth`` chunk agrees with the meta)
+  are checked before it is decoded once, then the depth is
   range-checked (``depth_mm <= max_range_m * 1000``, i.e. ``p <= 1``) and ``min_depth_m`` compared
   with it. Per-shard sample and frame counts must equal the manifest's; with the manifest's own
   totals check this proves the per-scene/source/split totals.
@@ -64,7 +66,7 @@ from factory.check.manifest import (
 )
 from factory.check.report import CheckReport, ShardTally, count_problems, short_repr
 from factory.check.sample import Expectation, check_sample
-from factory.dataset.samples import SAMPLE_EXTS
+from factory.dataset.samples import MEMBER_EXTS
 from factory.dataset.shards import split_member_name
 from factory.dataset.tar_reader import (
     MEMBER_KINDS,
@@ -137,9 +139,9 @@ class ShardScanner:
             self.problem(key, f"duplicate member {name!r} within one sample (not read)")
             return
         self.exts.add(ext)
-        if ext not in SAMPLE_EXTS:
+        if ext not in MEMBER_EXTS:
             self.problem(key, f"forbidden member {name!r}: extension {ext!r} is not one of "
-                         f"{', '.join(SAMPLE_EXTS)} (never read or decoded)")
+                         f"{', '.join(MEMBER_EXTS)} (never read or decoded)")
             return
         self.payloads[ext] = member.read()
 

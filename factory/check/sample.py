@@ -5,10 +5,12 @@
 field by field against :class:`~factory.dataset.samples.SampleMeta` (its fields, their types and
 per-frame dtypes; the value rules are here: lengths, finite numbers — ``json.loads`` accepts NaN and Infinity, so
 they are looked for —, valid and consistent scene/source/split/outcome, contiguous frames with
-``t_s == frame / rate_hz``); ``depth.png`` is checked chunk by chunk (CRCs, a 16-bit greyscale
-header of shape ``(n_frames * height_px, width_px)``) before it is decoded once with
-``cv2.imdecode``, then range-checked (``depth_mm <= max_range_m * 1000``, i.e. ``p <= 1``) and
-compared with ``min_depth_m``. Thread-safe: :mod:`factory.check` runs it in a pool.
+``t_s == frame / rate_hz``); the depth member of the sample's schema (``depth.png16``, or a schema-1
+``depth.png``) is checked chunk by chunk (CRCs, a 16-bit greyscale header of shape
+``(n_frames * height_px, width_px)``, and for schema 2 a ``socnav-depth`` chunk that agrees with the
+meta) before it is decoded once with ``cv2.imdecode``, then range-checked (``depth_mm <= max_range_m *
+1000``, i.e. ``p <= 1``) and compared with ``min_depth_m``. Thread-safe: :mod:`factory.check` runs it
+in a pool.
 """
 
 from __future__ import annotations
@@ -28,17 +30,17 @@ import numpy as np
 
 from factory.check.report import short_repr
 from factory.dataset.samples import (
-    DEPTH_EXT,
+    DEPTH_EXTS,
+    DEPTH_TEXT_KEYWORD,
     META_EXT,
     OUTCOMES,
     PER_FRAME_DTYPES,
     PER_FRAME_FIELDS,
-    SAMPLE_EXTS,
     SCALAR_FIELDS,
     SCALAR_TYPES,
-    SCHEMA_VERSION,
     SOURCES,
     SPLITS,
+    depth_text,
     sample_key,
 )
 from factory.render.camera import MAX_RANGE_LIMIT_M
@@ -55,7 +57,7 @@ _INT, _NUM, _STR = "an integer", "a finite number", "a string"
 _KINDS: Final = {int: _INT, float: _NUM, str: _STR}  # SampleMeta's scalar field types
 # The rule of each scalar field of SampleMeta (goal_m, a pair, is checked on its own).
 _RULES: Final[dict[str, tuple[Callable[[Any], bool], str]]] = {
-    "schema": (lambda v: v == SCHEMA_VERSION, f"== {SCHEMA_VERSION}"),
+    "schema": (lambda v: v in DEPTH_EXTS, " | ".join(map(str, DEPTH_EXTS))),
     "ped_id": (lambda v: v >= 0, ">= 0"),
     "group_id": (lambda v: v >= -1, ">= -1"),
     "n_frames": (lambda v: v >= 1, ">= 1"),
@@ -228,40 +230,59 @@ def check_meta(data: bytes, expect: Expectation) -> MetaCheck:
     return result
 
 
-def png_structure_problem(data: bytes, shape: tuple[int, int]) -> str | None:
+def png_structure_problem(data: bytes, shape: tuple[int, int], name: str = DEPTH_EXTS[2]) -> str | None:
     """Check a PNG's chunks (CRCs, IHDR first, IEND last) and that it is 16-bit grey of ``shape``.
 
     Done before decoding, so corrupt bytes get a precise message and a huge image is never inflated.
+    ``name``: the member's extension, for the messages.
     """
     if not data.startswith(_PNG_SIGNATURE):
-        return "depth.png is not a PNG (bad signature)"
+        return f"{name} is not a PNG (bad signature)"
     view, pos = memoryview(data), len(_PNG_SIGNATURE)
     while pos + 12 <= len(data):
         length, kind = struct.unpack_from(">I4s", data, pos)
         end = pos + 12 + length
         label = kind.decode("latin-1")
         if end > len(data):
-            return f"depth.png is truncated inside chunk {label} at byte {pos}"
+            return f"{name} is truncated inside chunk {label} at byte {pos}"
         if zlib.crc32(view[pos + 4 : end - 4]) != struct.unpack_from(">I", data, end - 4)[0]:
-            return f"depth.png chunk {label} at byte {pos} fails its CRC check (corrupt bytes)"
+            return f"{name} chunk {label} at byte {pos} fails its CRC check (corrupt bytes)"
         if pos == len(_PNG_SIGNATURE):
             if kind != b"IHDR" or length != 13:
-                return "depth.png does not start with an IHDR chunk"
+                return f"{name} does not start with an IHDR chunk"
             width, height, bits, colour = struct.unpack_from(">IIBB", data, pos + 8)
             if (bits, colour) != (16, 0):
-                return f"depth.png is {bits}-bit colour type {colour}, expected 16-bit greyscale (type 0)"
+                return f"{name} is {bits}-bit colour type {colour}, expected 16-bit greyscale (type 0)"
             if (height, width) != shape:
-                return f"depth.png has shape {(height, width)}, expected {shape} (n_frames * height_px, width_px)"
+                return f"{name} has shape {(height, width)}, expected {shape} (n_frames * height_px, width_px)"
         if kind == b"IEND":
-            return None if end == len(data) else f"depth.png has {len(data) - end} bytes after its IEND chunk"
+            return None if end == len(data) else f"{name} has {len(data) - end} bytes after its IEND chunk"
         pos = end
-    return "depth.png is truncated (no IEND chunk)"
+    return f"{name} is truncated (no IEND chunk)"
+
+
+def depth_text_problem(data: bytes, meta: dict[str, Any]) -> str | None:
+    """A schema-2 depth member's ``socnav-depth`` chunk must be there and agree with its ``meta.json``."""
+    keyword = DEPTH_TEXT_KEYWORD.decode()
+    try:
+        text = depth_text(data)
+    except (ValueError, RecursionError) as exc:
+        return f"{DEPTH_EXTS[2]} chunk {keyword} is not a JSON object ({exc})"
+    if text is None:
+        return f"{DEPTH_EXTS[2]} has no {keyword} chunk (its frame count and range)"
+    wanted = {"max_range_m": meta["max_range_m"], "n_frames": meta["n_frames"]}
+    if text != wanted:
+        return f"{DEPTH_EXTS[2]} chunk {keyword} says {short_repr(text, 80)}, its meta.json {wanted}"
+    return None
 
 
 def check_depth(data: bytes, meta: dict[str, Any], min_depth_m: np.ndarray | None) -> list[str]:
-    """Decode ``depth.png`` once and check its shape, range and per-frame minima against the meta."""
-    n, height, width = meta["n_frames"], meta["height_px"], meta["width_px"]
-    problem = png_structure_problem(data, (n * height, width))
+    """Decode the depth member of ``meta``'s schema once and check its shape, chunk, range and per-frame
+    minima against the meta."""
+    n, height, width, name = meta["n_frames"], meta["height_px"], meta["width_px"], DEPTH_EXTS[meta["schema"]]
+    problem = png_structure_problem(data, (n * height, width), name)
+    if problem is None and meta["schema"] >= 2:
+        problem = depth_text_problem(data, meta)
     if problem:
         return [problem]
     try:
@@ -270,20 +291,20 @@ def check_depth(data: bytes, meta: dict[str, Any], min_depth_m: np.ndarray | Non
         image = None
         log.debug("cv2.imdecode: %s", exc)
     if image is None or image.dtype != np.uint16 or image.shape != (n * height, width):
-        return ["depth.png does not decode to a uint16 image of its header's shape (corrupt image data)"]
+        return [f"{name} does not decode to a uint16 image of its header's shape (corrupt image data)"]
     out = []
     max_mm = round(meta["max_range_m"] * 1000.0)
     peak = int(image.max())
     if peak > max_mm:
         count = int(np.count_nonzero(image > max_mm))
-        out.append(f"depth.png has {count} pixels beyond max_range_m = {meta['max_range_m']} m "
+        out.append(f"{name} has {count} pixels beyond max_range_m = {meta['max_range_m']} m "
                    f"(largest {peak} mm, p = {peak / max_mm:.4f} > 1)")
     if min_depth_m is not None:
         minima_mm = image.reshape(n, -1).min(axis=1)
         bad = np.flatnonzero(np.abs(min_depth_m * 1000.0 - minima_mm) > MIN_DEPTH_TOL_MM)
         if bad.size:
             i = int(bad[0])
-            out.append(f"meta.json min_depth_m disagrees with depth.png in {bad.size} frame(s) (first: "
+            out.append(f"meta.json min_depth_m disagrees with {name} in {bad.size} frame(s) (first: "
                        f"frame index {i}, meta {min_depth_m[i]} m, image {minima_mm[i] / 1000.0} m)")
     return out
 
@@ -293,21 +314,28 @@ def check_sample(key: str, payloads: dict[str, bytes], expect: Expectation) -> t
 
     Args:
         key: the sample key (tar member names without extension).
-        payloads: {extension: bytes} of its documented members.
+        payloads: {extension: bytes} of its documented members (either schema's).
         expect: what the shard's samples must say.
 
     Returns:
         (its ``n_frames`` if ``meta.json`` gives a valid one, else None; problem messages).
     """
-    out = [f"missing member {key}.{ext}" for ext in SAMPLE_EXTS if ext not in payloads]
     if META_EXT not in payloads:
-        return None, out
+        depth = [] if set(payloads) & set(DEPTH_EXTS.values()) else [f"missing member {key}.{DEPTH_EXTS[2]}"]
+        return None, [*depth, f"missing member {key}.{META_EXT}"]
     meta = check_meta(payloads[META_EXT], expect)
-    out += meta.problems
+    out = list(meta.problems)
+    if meta.meta is None or "schema" in meta.bad:
+        return meta.n_frames, out
+    ext = DEPTH_EXTS[meta.meta["schema"]]
+    out += [f"member {key}.{other} does not belong to a schema-{meta.meta['schema']} sample (its depth is {ext})"
+            for other in DEPTH_EXTS.values() if other != ext and other in payloads]
+    if ext not in payloads:
+        out.insert(0, f"missing member {key}.{ext}")
     if meta.usable:
         expected_key = sample_key(meta.meta["scene"], meta.meta["source"], meta.meta["ped_id"])
         if key != expected_key:
             out.append(f"key does not match its meta.json (expected {expected_key!r})")
-        if DEPTH_EXT in payloads:
-            out += check_depth(payloads[DEPTH_EXT], meta.meta, meta.arrays.get("min_depth_m"))
+        if ext in payloads:
+            out += check_depth(payloads[ext], meta.meta, meta.arrays.get("min_depth_m"))
     return meta.n_frames, out

@@ -3,19 +3,23 @@
 This is the single place the on-disk format is defined (the README repeats it for users).
 
 A sample is a dict keyed by file extension (WebDataset convention), written as tar members
-``<key>.depth.png`` and ``<key>.meta.json``:
+``<key>.depth.png16`` and ``<key>.meta.json`` (schema 2):
 
 ``__key__``
     ``<scene>_<source>_<ped_id:06d>`` (no dots; unique within a dataset).
-``depth.png``
-    16-bit single-channel PNG, shape ``(n_frames * height_px, width_px)``: the pedestrian's
+``depth.png16``
+    A 16-bit single-channel PNG file, shape ``(n_frames * height_px, width_px)``: the pedestrian's
     first-person depth frames stacked vertically in time order (frame ``i`` is rows
     ``i*height_px .. (i+1)*height_px``). Values are **planar depth in millimetres** (distance along
     the optical axis), rounded; anything at or beyond ``max_range_m`` (nothing hit) reads exactly
     ``max_range_m * 1000``. The paper's normalised pixel ``p = d / d_max if d < d_max else 1`` is
-    exactly ``depth_mm / (max_range_m * 1000)``. Lossless: decode with
-    ``cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)`` or ``np.asarray(PIL.Image.open(...))`` — *not*
-    with an 8-bit image decoder (WebDataset's ``.decode("l")`` etc. would truncate it).
+    exactly ``depth_mm / (max_range_m * 1000)``. A ``tEXt`` chunk after the header, keyword
+    ``socnav-depth``, holds ``{"max_range_m": ..., "n_frames": ...}`` (JSON), so the member decodes
+    on its own into frames and ``p`` (:func:`decode_depth`, the WebDataset handlers of
+    :mod:`factory.dataset.reader`). The extension is not ``png`` on purpose: WebDataset's image
+    decoders (``.decode("torchrgb")``, ``"l"``, ``"rgb"``, ``"pil"``...) claim ``*.png`` and would
+    turn the 16-bit depth into 8-bit grey or colour without a word; they leave ``depth.png16`` as
+    bytes. Lossless: ``cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)`` or ``np.asarray(PIL.Image.open(...))``.
 ``meta.json``
     UTF-8 JSON object, keys sorted, no spaces, written and read through :class:`SampleMeta`.
     Scalars: ``schema`` (int, this format's version), ``scene``, ``source`` (``"real"`` | ``"synthetic"``), ``split`` (``"train"`` | ``"test"``), ``ped_id`` (int),
@@ -27,21 +31,35 @@ A sample is a dict keyed by file extension (WebDataset convention), written as t
     ``vx_mps``, ``vy_mps`` (world velocity at that frame; the *next* step's velocity the policy
     learns is entry ``i + 1``), ``heading_rad`` (body/camera yaw, world frame, counter-clockwise
     from +x), ``min_depth_m`` (smallest depth in the frame, metres).
+
+Schema 1 (datasets made before the member was renamed) is read everywhere a dataset is read (the
+reader, ``factory.check``, the trainer, ``factory.stats``, the evaluator): its depth member is
+``<key>.depth.png``, the same PNG without the ``socnav-depth`` chunk, and its ``meta.json`` says
+``schema: 1``. The factory writes schema 2 only.
 """
 
 from __future__ import annotations
 
 import json
+import struct
+import zlib
+from collections.abc import Iterator
 from dataclasses import dataclass, field, fields
 from typing import Any, Final, get_type_hints
 
 import cv2
 import numpy as np
 
-SCHEMA_VERSION: Final = 1
-DEPTH_EXT: Final = "depth.png"
+SCHEMA_VERSION: Final = 2  # what the factory writes
+DEPTH_EXT: Final = "depth.png16"  # schema 2
+LEGACY_DEPTH_EXT: Final = "depth.png"  # schema 1: claimed by WebDataset's image decoders, hence renamed
 META_EXT: Final = "meta.json"
-SAMPLE_EXTS: Final = (DEPTH_EXT, META_EXT)  # every sample has exactly these members
+DEPTH_EXTS: Final = {1: LEGACY_DEPTH_EXT, 2: DEPTH_EXT}  # the depth member of each readable schema
+SAMPLE_EXTS: Final = (DEPTH_EXT, META_EXT)  # a written sample has exactly these members
+MEMBER_EXTS: Final = (DEPTH_EXT, LEGACY_DEPTH_EXT, META_EXT)  # the members of any readable sample
+DEPTH_TEXT_KEYWORD: Final = b"socnav-depth"  # the depth PNG's tEXt chunk (schema 2)
+_PNG_SIGNATURE: Final = b"\x89PNG\r\n\x1a\n"
+_IHDR_END: Final = len(_PNG_SIGNATURE) + 8 + 13 + 4  # signature, then IHDR: length, type, 13 bytes, CRC
 SOURCES: Final = ("real", "synthetic")
 SPLITS: Final = ("train", "test")
 OUTCOMES: Final = {"real": ("replayed",), "synthetic": ("goal", "timeout")}
@@ -50,6 +68,17 @@ OUTCOMES: Final = {"real": ("replayed",), "synthetic": ("goal", "timeout")}
 def sample_key(scene: str, source: str, ped_id: int) -> str:
     """WebDataset key of one trajectory sample (no dots)."""
     return f"{scene}_{source}_{ped_id:06d}"
+
+
+def sample_exts(schema: int) -> tuple[str, str]:
+    """The members of a sample of ``schema`` (1 or 2): (depth, meta) extensions.
+
+    Raises:
+        ValueError: a schema this code cannot read.
+    """
+    if schema not in DEPTH_EXTS:
+        raise ValueError(f"sample schema {schema!r} is not one this code reads ({', '.join(map(str, DEPTH_EXTS))})")
+    return DEPTH_EXTS[schema], META_EXT
 
 
 def _per_frame(dtype: type) -> Any:
@@ -162,37 +191,95 @@ def encode_sample(meta: SampleMeta, depth_mm: np.ndarray, png_compression: int) 
         png_compression: zlib level 0-9 (any level is lossless).
     """
     n, h, w = depth_mm.shape
-    if depth_mm.dtype != np.uint16:
-        raise TypeError(f"depth_mm must be uint16, got {depth_mm.dtype}")
     if meta.n_frames != n or meta.height_px != h or meta.width_px != w:
         raise ValueError("meta n_frames/height_px/width_px disagree with the depth array")
+    return {DEPTH_EXT: encode_depth_png(depth_mm, meta.max_range_m, png_compression), META_EXT: meta.to_json()}
+
+
+def encode_depth_png(depth_mm: np.ndarray, max_range_m: float, png_compression: int) -> bytes:
+    """The ``depth.png16`` member: (n_frames, H, W) uint16 millimetres stacked into a 16-bit PNG, with its
+    ``socnav-depth`` chunk (``max_range_m``, ``n_frames``) right after the header."""
+    n, h, w = depth_mm.shape
+    if depth_mm.dtype != np.uint16:
+        raise TypeError(f"depth_mm must be uint16, got {depth_mm.dtype}")
     # The Up filter decodes ~1.6x faster than libpng's adaptive choice (mostly Paeth for 16-bit depth)
     # for +2% bytes (measured on Hotel renders); any filter and level is lossless.
     params = [cv2.IMWRITE_PNG_COMPRESSION, png_compression, cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
     ok, png = cv2.imencode(".png", depth_mm.reshape(n * h, w), params)
     if not ok:
         raise RuntimeError("PNG encoding failed")
-    return {DEPTH_EXT: png.tobytes(), META_EXT: meta.to_json()}
+    text = json.dumps({"max_range_m": max_range_m, "n_frames": n}, sort_keys=True, separators=(",", ":"))
+    data = png.tobytes()
+    return data[:_IHDR_END] + _png_chunk(b"tEXt", DEPTH_TEXT_KEYWORD + b"\0" + text.encode()) + data[_IHDR_END:]
 
 
-def decode_depth_png(data: bytes, n_frames: int, height_px: int, width_px: int) -> np.ndarray:
-    """Decode ``depth.png`` bytes into (n_frames, H, W) uint16 millimetres.
+def _png_chunk(kind: bytes, body: bytes) -> bytes:
+    return struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+
+
+def _png_chunks(data: bytes) -> Iterator[tuple[bytes, bytes]]:
+    """(type, body) of a PNG's chunks, up to its first IDAT (CRCs are :mod:`factory.check`'s business)."""
+    pos = len(_PNG_SIGNATURE)
+    while pos + 8 <= len(data):
+        length, kind = struct.unpack_from(">I4s", data, pos)
+        if kind == b"IDAT":
+            return
+        yield kind, data[pos + 8 : pos + 8 + length]
+        pos += 12 + length
+
+
+def depth_text(data: bytes) -> dict[str, Any] | None:
+    """The ``socnav-depth`` tEXt chunk of a schema-2 depth PNG, parsed (``json.loads``), or None if absent."""
+    for kind, body in _png_chunks(data):
+        keyword, _, text = body.partition(b"\0")
+        if kind == b"tEXt" and keyword == DEPTH_TEXT_KEYWORD:
+            value = json.loads(text.decode("latin-1"))
+            return value if isinstance(value, dict) else None
+    return None
+
+
+def decode_depth_png(data: bytes, n_frames: int, height_px: int, width_px: int, name: str = DEPTH_EXT) -> np.ndarray:
+    """Decode depth PNG bytes (either schema's) into (n_frames, H, W) uint16 millimetres.
 
     Raises:
-        ValueError: not a 16-bit single-channel PNG of the expected shape.
+        ValueError: not a 16-bit single-channel PNG of the expected shape (messages name the member ``name``).
     """
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if img is None:
-        raise ValueError("depth.png does not decode as PNG")
+        raise ValueError(f"{name} does not decode as PNG")
     if img.dtype != np.uint16 or img.ndim != 2:
-        raise ValueError(f"depth.png must be 16-bit single-channel, got {img.dtype} with shape {img.shape}")
+        raise ValueError(f"{name} must be 16-bit single-channel, got {img.dtype} with shape {img.shape}")
     if img.shape != (n_frames * height_px, width_px):
-        raise ValueError(f"depth.png has shape {img.shape}, expected {(n_frames * height_px, width_px)}")
+        raise ValueError(f"{name} has shape {img.shape}, expected {(n_frames * height_px, width_px)}")
     return img.reshape(n_frames, height_px, width_px)
 
 
+def decode_depth(data: bytes) -> tuple[np.ndarray, float]:
+    """A schema-2 ``depth.png16`` member on its own (no ``meta.json`` needed).
+
+    Returns:
+        ((n_frames, H, W) uint16 millimetres, max_range_m), from the PNG and its ``socnav-depth`` chunk.
+
+    Raises:
+        ValueError: no ``socnav-depth`` chunk (a schema-1 ``depth.png`` has none), or a bad image.
+    """
+    text = depth_text(data)
+    if text is None or not {"n_frames", "max_range_m"} <= set(text):
+        raise ValueError(f"{DEPTH_EXT} has no {DEPTH_TEXT_KEYWORD.decode()} chunk (frame count and range)")
+    n_frames = text["n_frames"]
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if type(n_frames) is not int or n_frames < 1 or img is None or img.dtype != np.uint16 or img.ndim != 2 \
+            or img.shape[0] % n_frames:
+        raise ValueError(f"{DEPTH_EXT} is not a 16-bit single-channel stack of its n_frames = {n_frames!r} frames")
+    return img.reshape(n_frames, img.shape[0] // n_frames, img.shape[1]), float(text["max_range_m"])
+
+
 def decode_sample(payloads: dict[str, bytes]) -> Trajectory:
-    """Inverse of :func:`encode_sample` (never unpickles; JSON and PNG only)."""
+    """Inverse of :func:`encode_sample`, for either schema (never unpickles; JSON and PNG only).
+
+    ``payloads`` may hold more than the sample's members (a WebDataset sample's ``__key__``...).
+    """
     meta = SampleMeta.from_json(payloads[META_EXT])
-    depth = decode_depth_png(payloads[DEPTH_EXT], meta.n_frames, meta.height_px, meta.width_px)
+    ext, _ = sample_exts(meta.schema)
+    depth = decode_depth_png(payloads[ext], meta.n_frames, meta.height_px, meta.width_px, ext)
     return Trajectory(meta=meta, depth_mm=depth)

@@ -20,6 +20,7 @@ from evaluate.evaluation import run_evaluation
 from factory.sources.population import split_of
 from tests.evaluate.conftest import DATASET_PEDS, TINY_CAMERA, render_dataset
 from tests.evaluate.test_run import tiny_checkpoint, trained_on
+from tests.factory.dataset_fixtures import downgrade_dataset
 
 TEST_PED = {"hotel": 15, "eth": 17}  # the test-split pedestrian each tiny dataset records
 
@@ -126,3 +127,13 @@ def test_the_command_line_refuses_a_checkpoint_on_its_own_split_in_one_line(data
     assert done.returncode == 2, done.stderr[-2000:]
     assert len(errors) == 1 and "config 'checkpoint'" in errors[0] and "eth-real (this very dataset)" in errors[0]
     assert not (tmp_path / "r").exists()
+
+
+def test_a_schema_1_dataset_opens_as_its_schema_2_twin(evaluate_cfg, datasets_root, data_root, tmp_path) -> None:
+    """A dataset written before sample schema 2 (``depth.png``) is evaluated alike: same crowd, same split."""
+    old = downgrade_dataset(Path(shutil.copytree(datasets_root / "hotel-real", tmp_path / "hotel-real")))
+    (new_dataset,) = open_datasets(evaluate_cfg("datasets.names=[hotel-real]"), data_root)
+    (old_dataset,) = open_datasets(evaluate_cfg(f"datasets.root={tmp_path}", "datasets.names=[hotel-real]"), data_root)
+    assert old_dataset.location == str(old)
+    assert [p.key for p in old_dataset.population] == [p.key for p in new_dataset.population]
+    assert [p.split for p in old_dataset.population] == [p.split for p in new_dataset.population]

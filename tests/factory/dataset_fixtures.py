@@ -7,6 +7,9 @@ run does. The depth frames are synthetic but look like rendered ones (a flat flo
 height, walls, a few people, saturation at ``max_range_m``), so PNG sizes and decode costs are
 realistic.
 
+:func:`downgrade_dataset` rewrites a dataset as the factory wrote it before sample schema 2 (``depth.png``
+members without the ``socnav-depth`` chunk, ``schema: 1``), to test that every reader still reads those.
+
 The corruption helpers rewrite a shard member by member (``read_members`` / ``write_members``) and,
 on request, refresh the shard's ``bytes``/``sha256`` in the manifest so that only a content check
 can see the damage.
@@ -16,7 +19,9 @@ from __future__ import annotations
 
 import hashlib
 import io
+import json
 import math
+import struct
 import tarfile
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -27,8 +32,17 @@ import numpy as np
 
 from common.hashing import sha256_file
 from factory.dataset.manifest import MANIFEST_NAME, build_manifest, manifest_bytes, read_manifest, totals
-from factory.dataset.samples import SCHEMA_VERSION, SampleMeta, encode_sample, sample_key
-from factory.dataset.shards import ShardFile, write_atomic
+from factory.dataset.samples import (
+    DEPTH_EXT,
+    DEPTH_TEXT_KEYWORD,
+    LEGACY_DEPTH_EXT,
+    META_EXT,
+    SCHEMA_VERSION,
+    SampleMeta,
+    encode_sample,
+    sample_key,
+)
+from factory.dataset.shards import ShardFile, split_member_name, write_atomic
 from factory.render.camera import CameraSpec, depth_to_mm
 
 TINY_CAMERA: Final = CameraSpec(width_px=32, height_px=24)  # fast tests; paper camera is 320x240
@@ -200,6 +214,40 @@ def rewrite_shard(
     write_members(path, edit(read_members(path)))
     if refresh_manifest:
         refresh_manifest_entry(dataset, name)
+
+
+def as_schema_1(members: list[Member]) -> list[Member]:
+    """A shard's members as the factory wrote them before schema 2: ``<key>.depth.png`` holding cv2's PNG
+    (the ``socnav-depth`` chunk taken out again) and a ``meta.json`` saying ``schema: 1``."""
+    out = []
+    for name, data in members:
+        key, ext = split_member_name(name)
+        if ext == DEPTH_EXT:
+            name, data = f"{key}.{LEGACY_DEPTH_EXT}", _without_depth_text(data)
+        elif ext == META_EXT:
+            meta = json.loads(data)
+            meta["schema"] = 1
+            data = SampleMeta.from_dict(meta).to_json()
+        out.append((name, data))
+    return out
+
+
+def _without_depth_text(png: bytes) -> bytes:
+    pos, kept = 8, [png[:8]]
+    while pos < len(png):
+        length, kind = struct.unpack_from(">I4s", png, pos)
+        chunk = png[pos : pos + 12 + length]
+        if not (kind == b"tEXt" and chunk[8:].startswith(DEPTH_TEXT_KEYWORD + b"\0")):
+            kept.append(chunk)
+        pos += 12 + length
+    return b"".join(kept)
+
+
+def downgrade_dataset(dataset: Path) -> Path:
+    """Rewrite every shard of ``dataset`` in sample schema 1 (:func:`as_schema_1`), the manifest refreshed."""
+    for entry in read_manifest(dataset)["shards"]:
+        rewrite_shard(dataset, entry["name"], as_schema_1)
+    return dataset
 
 
 def edit_manifest(dataset: Path, edit: Callable[[dict[str, Any]], None]) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from factory.stats import (
     quality_failures,
 )
 from tests.factory.conftest import TINY_CAMERA, compose_factory
+from tests.factory.dataset_fixtures import downgrade_dataset
 
 
 def render(tmp_path: Path, name: str, *overrides: str, agents: str = "synthetic") -> Path:
@@ -136,3 +138,12 @@ def test_bad_input_exits_2(tmp_path, capsys) -> None:
     assert "no manifest.json" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main([])
+
+
+def test_a_schema_1_dataset_gives_the_same_statistics(tmp_path) -> None:
+    """A dataset written before sample schema 2 (``depth.png``) reads the same trajectories."""
+    dataset = render(tmp_path, "real", "select.max_pedestrians=3", agents="real")
+    old = downgrade_dataset(Path(shutil.copytree(dataset, tmp_path / "old")))
+    (new_set,), (old_set,) = load_dataset(dataset), load_dataset(old)
+    np.testing.assert_array_equal(old_set.xy_m, new_set.xy_m)
+    assert compute_stats(old_set) == compute_stats(new_set)

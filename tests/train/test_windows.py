@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from collections import Counter
 from pathlib import Path
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 from factory.dataset.reader import iter_trajectories
+from tests.factory.dataset_fixtures import downgrade_dataset
 from tests.train.conftest import CLOSE_MM, MAX_RANGE_M, REAL_LAYOUT, code_mm, heading_of, velocity_of
 from train.data import WindowSpec, WindowStream, make_loader, plan_epoch
 from train.index import TrajectoryRef, scan_datasets
@@ -197,3 +199,25 @@ def test_ego_coordinates_turn_goal_and_target_into_the_heading_frame(tiny_root: 
         offset = np.subtract(traj.meta.goal_m, [traj.meta.x_m[t], traj.meta.y_m[t]])
         np.testing.assert_allclose(turn @ (10.0 * ego.features[t, :2]), offset, rtol=1e-5, atol=1e-5)
         np.testing.assert_allclose(ego.features[t, 2:], offset / np.linalg.norm(offset) @ turn, rtol=1e-5, atol=1e-6)
+
+
+def test_schema_1_shards_give_the_same_windows(tiny_root: Path, tmp_path: Path) -> None:
+    """Datasets written before sample schema 2 (``depth.png``) train exactly as their schema-2 twins."""
+    old = downgrade_dataset(Path(shutil.copytree(tiny_root / "tiny-real", tmp_path / "tiny-real")))
+
+    def windows(dataset: Path) -> list[tuple]:
+        refs, _ = scan_datasets([dataset], source="real", scenes=None)
+        spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean")
+        plan = plan_epoch(refs, spec, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=1,
+                          batch_size=1, drop_last=False)
+        stream = WindowStream(plan, 0, spec, PositionNormaliser.from_points(r.box_m for r in refs), 0, 0, 0,
+                              drop_last=False)
+        loader = make_loader(stream, workers=1, pin_memory=False, prefetch_batches=2)  # a real loader worker
+        return [(b["frame"].tolist(), b["frames"][b["index"]].numpy(), b["velocity"].numpy()) for b in loader]
+
+    expected, got = windows(tiny_root / "tiny-real"), windows(old)
+    assert len(got) == len(expected) > 10
+    for (frames_a, depth_a, vel_a), (frames_b, depth_b, vel_b) in zip(got, expected):
+        assert frames_a == frames_b
+        np.testing.assert_array_equal(depth_a, depth_b)
+        np.testing.assert_array_equal(vel_a, vel_b)

@@ -28,7 +28,7 @@ from factory.check import sample as sample_rules
 from factory.check.dataset import EXIT_OK, EXIT_PROBLEMS, EXIT_USAGE, check_dataset, check_shard
 from factory.check.report import CheckReport
 from factory.dataset.manifest import MANIFEST_NAME, read_manifest
-from factory.dataset.samples import SCALAR_FIELDS
+from factory.dataset.samples import SCALAR_FIELDS, depth_text, encode_depth_png
 from tests.factory.dataset_fixtures import (
     TINY_CAMERA,
     build_dataset,
@@ -41,7 +41,7 @@ from tests.factory.dataset_fixtures import (
 
 SHARD = "hotel-real-train-000000.tar"  # 3 samples: hotel_real_000000 .. 000002
 KEY = "hotel_real_000001"
-DEPTH = f"{KEY}.depth.png"
+DEPTH = f"{KEY}.depth.png16"
 META = f"{KEY}.meta.json"
 
 
@@ -179,7 +179,7 @@ def test_flipped_png_byte_with_manifest_refreshed_is_found_by_content(dataset: P
     assert check_dataset(dataset, fast=True).ok  # hashes agree: only decoding can tell
     report = check_dataset(dataset)
     assert len(report.problems) == 1
-    assert_found(report, SHARD, KEY, "depth.png chunk IDAT at byte")
+    assert_found(report, SHARD, KEY, "depth.png16 chunk IDAT at byte")
     assert "fails its CRC check" in report.problems[0].message
 
 
@@ -207,7 +207,7 @@ def test_extra_member(dataset: Path) -> None:
     rewrite_shard(dataset, SHARD, lambda ms: ms[:4] + [(f"{KEY}.notes.txt", b"hello")] + ms[4:])
     report = check_dataset(dataset)
     assert problems(report) == [(SHARD, KEY, f"forbidden member '{KEY}.notes.txt': extension 'notes.txt' is not "
-                                 "one of depth.png, meta.json (never read or decoded)")]
+                                 "one of depth.png16, depth.png, meta.json (never read or decoded)")]
 
 
 def test_duplicate_key_within_and_across_shards(dataset: Path) -> None:
@@ -268,7 +268,7 @@ def test_pickle_members_are_rejected_and_never_loaded(dataset: Path, tmp_path: P
     rewrite_shard(dataset, SHARD, lambda ms: ms[:4] + [(f"{KEY}.{ext}", payload)] + ms[4:])
     report = check_dataset(dataset, workers=2)
     assert problems(report) == [(SHARD, KEY, f"forbidden member '{KEY}.{ext}': extension '{ext}' is not one of "
-                                 "depth.png, meta.json (never read or decoded)")]
+                                 "depth.png16, depth.png, meta.json (never read or decoded)")]
     assert not marker.exists()
     pickle.loads(payload)  # the payload is live: loading it would have left the marker
     assert marker.exists()
@@ -295,7 +295,7 @@ def _repeat_frame(meta: dict[str, Any], i: int) -> None:
         (lambda m: m.update(ped_id=True), "meta.json ped_id = True: must be an integer"),
         (lambda m: m.update(extra=1), "meta.json has undocumented field(s) extra"),
         (lambda m: m.pop("group_id"), "meta.json lacks field(s) group_id"),
-        (lambda m: m["min_depth_m"].__setitem__(0, m["min_depth_m"][0] + 0.01), "min_depth_m disagrees with depth.png"),
+        (lambda m: m["min_depth_m"].__setitem__(0, m["min_depth_m"][0] + 0.01), "min_depth_m disagrees with depth.png16"),
         (lambda m: m.update(ped_id=7), "key does not match its meta.json (expected 'hotel_real_000007')"),
     ],
     ids=["nan", "infinity", "nan-scalar", "short-list", "repeated-frame", "time", "split", "outcome", "bool",
@@ -308,8 +308,12 @@ def test_bad_meta_field(dataset: Path, edit: Callable[[dict[str, Any]], None], e
     assert len(report.problems) == 1, report.text()
 
 
-def _encode(image: np.ndarray) -> bytes:
-    return cv2.imencode(".png", image)[1].tobytes()
+def _encode(image: np.ndarray, n_frames: int = 1) -> bytes:
+    """A depth member holding ``image``: 16-bit images as the writer encodes them (with their socnav-depth
+    chunk), others as plain PNGs."""
+    if image.dtype != np.uint16:
+        return cv2.imencode(".png", image)[1].tobytes()
+    return encode_depth_png(image.reshape(n_frames, -1, image.shape[1]), TINY_CAMERA.max_range_m, 3)
 
 
 def test_wrong_image_shape(dataset: Path) -> None:
@@ -317,7 +321,7 @@ def test_wrong_image_shape(dataset: Path) -> None:
     replace_member(dataset, SHARD, DEPTH, lambda _: _encode(np.full(shape, 3000, np.uint16)))
     report = check_dataset(dataset)
     n_frames = json.loads(dict(read_members(dataset / SHARD))[META])["n_frames"]
-    assert_found(report, SHARD, KEY, f"depth.png has shape {shape}, expected {(24 * n_frames, 32)}")
+    assert_found(report, SHARD, KEY, f"depth.png16 has shape {shape}, expected {(24 * n_frames, 32)}")
 
 
 def test_wrong_image_type_and_range(dataset: Path) -> None:
@@ -327,13 +331,13 @@ def test_wrong_image_type_and_range(dataset: Path) -> None:
     def beyond_range(data: bytes) -> bytes:
         image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
         image[0, :2] = 7001
-        return _encode(image)
+        return _encode(image, depth_text(data)["n_frames"])
 
     replace_member(dataset, SHARD, DEPTH, as_8bit)
-    assert_found(check_dataset(dataset), SHARD, KEY, "depth.png is 8-bit colour type 0, expected 16-bit greyscale")
-    replace_member(dataset, SHARD, "hotel_real_000002.depth.png", beyond_range)
+    assert_found(check_dataset(dataset), SHARD, KEY, "depth.png16 is 8-bit colour type 0, expected 16-bit greyscale")
+    replace_member(dataset, SHARD, "hotel_real_000002.depth.png16", beyond_range)
     report = check_dataset(dataset)
-    assert_found(report, SHARD, "hotel_real_000002", "depth.png has 2 pixels beyond max_range_m = 7.0 m "
+    assert_found(report, SHARD, "hotel_real_000002", "depth.png16 has 2 pixels beyond max_range_m = 7.0 m "
                  "(largest 7001 mm, p = 1.0001 > 1)")
 
 
@@ -414,3 +418,30 @@ def test_cli_takes_one_shard_and_says_what_it_expects(dataset: Path, tmp_path: P
     assert other.returncode == EXIT_USAGE
     assert other.stderr == (f"error: {tmp_path / 'notes.txt'}: a dataset directory, its manifest.json or one of its "
                             ".tar shards is expected\n")
+
+
+# ---- sample schemas -------------------------------------------------------------------------------
+
+
+def test_the_depth_chunk_must_agree_with_the_meta(dataset: Path) -> None:
+    def plain_png(data: bytes) -> bytes:  # the same image without its socnav-depth chunk
+        return cv2.imencode(".png", cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED))[1].tobytes()
+
+    def other_range(data: bytes) -> bytes:
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        n = depth_text(data)["n_frames"]
+        return encode_depth_png(image.reshape(n, -1, image.shape[1]), 8.0, 3)
+
+    replace_member(dataset, SHARD, DEPTH, other_range)
+    assert_found(check_dataset(dataset), SHARD, KEY, "depth.png16 chunk socnav-depth says {'max_range_m': 8.0")
+    replace_member(dataset, SHARD, DEPTH, plain_png)
+    assert_found(check_dataset(dataset), SHARD, KEY, "depth.png16 has no socnav-depth chunk (its frame count and range)")
+
+
+def test_a_depth_member_of_the_other_schema_is_found(dataset: Path) -> None:
+    rewrite_shard(dataset, SHARD, lambda ms: [(n.replace(".depth.png16", ".depth.png") if n == DEPTH else n, d)
+                                              for n, d in ms])
+    report = check_dataset(dataset)
+    assert_found(report, SHARD, KEY, f"missing member {DEPTH}")
+    assert_found(report, SHARD, KEY, f"member {KEY}.depth.png does not belong to a schema-2 sample (its depth is "
+                 "depth.png16)")

@@ -78,7 +78,7 @@ def test_plain_webdataset_reads_the_shards(hotel5: Path) -> None:
     seen = 0
     for sample in wds.WebDataset(urls, shardshuffle=False).decode():
         meta = sample["meta.json"]
-        depth = cv2.imdecode(np.frombuffer(sample["depth.png"], np.uint8), cv2.IMREAD_UNCHANGED)
+        depth = cv2.imdecode(np.frombuffer(sample["depth.png16"], np.uint8), cv2.IMREAD_UNCHANGED)
         assert depth.shape == (meta["n_frames"] * meta["height_px"], meta["width_px"])
         seen += 1
     assert seen == 5
