@@ -165,10 +165,16 @@ class SyntheticConfig:
 
 @dataclass
 class SelectConfig:
-    """Which pedestrians are recorded (all others still walk in the world and are seen)."""
+    """Which pedestrians are recorded (all others still walk in the world and are seen).
 
-    max_pedestrians: Optional[int] = None  # the first N usable pedestrians by id
-    ped_ids: Optional[list[int]] = None
+    Real and synthetic ids overlap (both count from 0), so with ``agents=mixed`` a selection applies
+    to each source it names: ``source`` (``real`` | ``synthetic``) records that source only, ``null``
+    both, each with its own ``max_pedestrians`` and ``ped_ids`` (the run logs what it picked).
+    """
+
+    max_pedestrians: Optional[int] = None  # the first N usable pedestrians by id, of each selected source
+    ped_ids: Optional[list[int]] = None  # these ids, of each selected source
+    source: Optional[str] = None  # real | synthetic: only that source's trajectories; null = every recorded one
 
 
 @dataclass

@@ -16,7 +16,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -126,23 +126,41 @@ def build_population(cfg: DictConfig, scene: Scene) -> tuple[list[PosedTrack], l
     return world, _select(cfg, recorded), skipped
 
 
+RECORDED_SOURCES: Final = {"real": ("real",), "synthetic": ("synthetic",), "mixed": ("real", "synthetic")}
+
+
 def _select(cfg: DictConfig, recorded: list[PosedTrack]) -> list[PosedTrack]:
-    """The recorded trajectories ``select`` chooses; choosing none is an error, not an empty dataset."""
-    chosen, limit = recorded, cfg.select.max_pedestrians
+    """The recorded trajectories ``select`` chooses (:class:`~factory.config.SelectConfig`), in recorded
+    order; choosing none is an error, not an empty dataset."""
+    limit = cfg.select.max_pedestrians
+    source = OmegaConf.select(cfg, "select.source")  # absent from the configs of older datasets' manifests
+    sources = RECORDED_SOURCES[cfg.agents]
     if limit is not None and limit < 1:
         raise ConfigError("select.max_pedestrians", f"must be >= 1 (or null for all), got {limit}")
-    if cfg.select.ped_ids is not None:
+    if source is not None and source not in sources:
+        raise ConfigError("select.source", f"agents={cfg.agents} records {' and '.join(sources)} trajectories, "
+                          f"not {source!r} (null: all of them)")
+    keys: set[str] = set()
+    picked = []
+    for name in [source] if source is not None else sources:
+        mine = [t for t in recorded if t.track.source == name]
+        if cfg.select.ped_ids is not None:
+            mine = [t for t in mine if t.track.ped_id in set(cfg.select.ped_ids)]
+        mine = mine if limit is None else mine[:limit]
+        keys.update(t.key for t in mine)
+        picked.append(f"{len(mine)} {name}")
+    if cfg.select.ped_ids is not None and not keys:
         wanted = sorted(set(cfg.select.ped_ids))
-        chosen = [t for t in chosen if t.track.ped_id in wanted]
-        if not chosen:
-            shown = ", ".join(map(str, wanted[:5])) + (" ..." if len(wanted) > 5 else "")
-            raise ConfigError("select.ped_ids", f"no usable {cfg.agents} trajectory of scene {cfg.scene.name} "
-                              f"has one of the ids [{shown}]")
-    if limit is not None:
-        chosen = chosen[:limit]
-    if not chosen:
+        shown = ", ".join(map(str, wanted[:5])) + (" ..." if len(wanted) > 5 else "")
+        raise ConfigError("select.ped_ids", f"no usable {' or '.join([source] if source else sources)} trajectory "
+                          f"of scene {cfg.scene.name} has one of the ids [{shown}]")
+    if not keys:
         raise FactoryError(f"scene {cfg.scene.name}: nothing to render (no usable {cfg.agents} trajectory)")
-    return chosen
+    if len(sources) > 1 and (limit is not None or cfg.select.ped_ids is not None or source is not None):
+        level = logging.WARNING if any(p.startswith("0 ") for p in picked) else logging.INFO
+        log.log(level, "select: recording %s trajectories (ids and max_pedestrians apply to each source; "
+                "select.source=real|synthetic records one)", " + ".join(picked))
+    return [t for t in recorded if t.key in keys]
 
 
 def count_outside_map(scene: Scene, tracks: list[PosedTrack]) -> int:

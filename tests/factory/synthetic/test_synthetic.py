@@ -253,6 +253,42 @@ def test_mixed_agents_avoid_the_replayed_pedestrians(scenes) -> None:
     assert _contacts(blind, real, limit)[0] > 30, "blind agents walk into them"
 
 
+def test_a_mixed_selection_says_which_source_it_means(scenes) -> None:
+    """Real and synthetic ids overlap: ``select`` applies to each source, ``select.source`` picks one."""
+
+    def chosen(*overrides: str, agents: str = "mixed") -> list[tuple[str, int]]:
+        cfg = config("hotel", "synthetic.trajectories=8", *overrides, agents=agents)
+        return [(p.track.source, p.track.ped_id) for p in build_population(cfg, scenes["hotel"])[1]]
+
+    everyone = chosen()
+    real_ids = [i for s, i in everyone if s == "real"]
+    assert [i for s, i in everyone if s == "synthetic"] == list(range(8))
+    assert chosen("select.ped_ids=[1,2,3]") == [*(("real", i) for i in (1, 2, 3)), *(("synthetic", i) for i in (1, 2, 3))]
+    assert chosen("select.ped_ids=[1,2,3]", "select.source=synthetic") == [("synthetic", i) for i in (1, 2, 3)]
+    assert chosen("select.max_pedestrians=2") == [("real", real_ids[0]), ("real", real_ids[1]), ("synthetic", 0),
+                                                  ("synthetic", 1)], "the first 2 of each source, not 2 real ones"
+    assert chosen("select.max_pedestrians=2", "select.source=real") == [("real", i) for i in real_ids[:2]]
+    assert chosen("select.max_pedestrians=2", agents="real") == [("real", i) for i in real_ids[:2]], "as before"
+    with pytest.raises(ConfigError, match=r"config 'select.source': agents=real records real trajectories, not "
+                                          r"'synthetic'"):
+        chosen("select.source=synthetic", agents="real")
+    with pytest.raises(ConfigError, match=r"no usable synthetic trajectory of scene hotel has one of the ids \[99\]"):
+        chosen("select.ped_ids=[99]", "select.source=synthetic")
+
+
+def test_a_mixed_run_with_a_selection_renders_both_sources(tmp_path: Path, caplog) -> None:
+    cfg = compose_factory([*TINY_CAMERA, "+scene=hotel", "synthetic.trajectories=4", "select.max_pedestrians=1",
+                           f"out_dir={tmp_path / 'mixed'}", "progress=false"])
+    with open_dict(cfg):
+        cfg.agents = "mixed"
+    with caplog.at_level(logging.INFO, logger="factory.run.pipeline"):
+        report = run_factory(cfg)
+    assert "select: recording 1 real + 1 synthetic trajectories" in caplog.text
+    trajectories = list(iter_trajectories(report.out_dir))
+    assert sorted(t.meta.source for t in trajectories) == ["real", "synthetic"]
+    assert check_dataset(report.out_dir).ok
+
+
 def _shifted(posed, frames: int):
     return replace(posed, track=replace(posed.track, frames=posed.track.frames + frames))
 
