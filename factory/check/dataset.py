@@ -52,9 +52,9 @@ from typing import Any, Final
 from tqdm import tqdm
 
 from common import storage
+from common.errors import InputFileError
 from common.hashing import sha256_file
 from common.storage import Location
-from common.errors import InputFileError
 from factory.check.manifest import (
     directory_problems,
     expectation,

@@ -134,7 +134,8 @@ def listed_entry(root: Location, name: str) -> tuple[dict[str, Any], dict[str, A
         manifest = json.loads(storage.read_bytes(storage.join(root, MANIFEST_NAME)))
     except (OSError, ValueError, RecursionError):
         return {}, None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT or not isinstance(manifest.get("shards"), list):
+    readable = isinstance(manifest, dict) and manifest.get("format") == FORMAT
+    if not readable or not isinstance(manifest.get("shards"), list):
         return {}, None
     entry = next((e for e in manifest["shards"] if isinstance(e, dict) and e.get("name") == name), None)
     return (manifest, entry) if entry is not None else ({}, None)

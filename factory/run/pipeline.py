@@ -238,9 +238,8 @@ def _make_dataset(
     parts = [(unit_paths(partial_dir, u.index)[0], records[u.index]) for u in units]
     try:
         shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
-        manifest = build_manifest(
-            fingerprint["config"], scene.inputs, shards, report.skipped, {"trajectories_leaving_map": report.outside_map}
-        )
+        warnings = {"trajectories_leaving_map": report.outside_map}
+        manifest = build_manifest(fingerprint["config"], scene.inputs, shards, report.skipped, warnings)
         crash_point("manifest")
         write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(manifest))
     except OSError as exc:  # a full disk, a quota: the rendered units are kept in .partial/

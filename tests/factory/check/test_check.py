@@ -435,7 +435,8 @@ def test_the_depth_chunk_must_agree_with_the_meta(dataset: Path) -> None:
     replace_member(dataset, SHARD, DEPTH, other_range)
     assert_found(check_dataset(dataset), SHARD, KEY, "depth.png16 chunk socnav-depth says {'max_range_m': 8.0")
     replace_member(dataset, SHARD, DEPTH, plain_png)
-    assert_found(check_dataset(dataset), SHARD, KEY, "depth.png16 has no socnav-depth chunk (its frame count and range)")
+    assert_found(check_dataset(dataset), SHARD, KEY, "depth.png16 has no socnav-depth chunk (its frame count and "
+                 "range)")
 
 
 def test_a_depth_member_of_the_other_schema_is_found(dataset: Path) -> None:

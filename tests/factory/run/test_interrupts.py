@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import errno
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -25,10 +24,10 @@ from common.paths import REPO_ROOT
 from factory.check.dataset import check_dataset
 from factory.dataset.outdir import KILL_AT_ENV, PARTIAL_DIR
 from factory.dataset.shards import TMP_SUFFIX
+from tests.ctrl_c import ctrl_c, start, wait_until
 from tests.factory.run.test_resume import (
     CLI_TIMEOUT_S,
     NEEDS_PROC,
-    SLICE,
     _alive,
     _children,
     assert_nothing_looks_complete,
@@ -45,19 +44,11 @@ RESUME_LINE = "interrupted: re-run the same command to resume"
 
 
 def start_long_run(out_dir: Path, log: Path) -> subprocess.Popen:
-    """``python -m factory.run LONG`` in a session of its own (its process group is what Ctrl-C would hit),
-    returned once its first unit is committed."""
+    """``python -m factory.run LONG``, returned once its first unit is committed."""
     env = {k: v for k, v in os.environ.items() if k != KILL_AT_ENV}
     command = [sys.executable, "-m", "factory.run", *LONG, f"out_dir={out_dir}", f"hydra.run.dir={log.parent}"]
-    with open(log, "w") as handle:
-        process = subprocess.Popen(command, cwd=REPO_ROOT, env=env, stdout=handle, stderr=subprocess.STDOUT,
-                                   start_new_session=True)
-    deadline = time.monotonic() + CLI_TIMEOUT_S
-    while not list(out_dir.glob(f"{PARTIAL_DIR}/unit-*.json")):
-        if process.poll() is not None or time.monotonic() > deadline:
-            process.kill()
-            raise AssertionError(f"the run ended before its first unit:\n{log.read_text()}")
-        time.sleep(0.02)
+    process = start(command, REPO_ROOT, env, log)
+    wait_until(process, log, lambda: bool(list(out_dir.glob(f"{PARTIAL_DIR}/unit-*.json"))), CLI_TIMEOUT_S)
     return process
 
 
@@ -83,15 +74,7 @@ def test_ctrl_c_prints_one_line_exits_130_and_the_run_resumes(tmp_path: Path) ->
     out, log = tmp_path / "ds", tmp_path / "run.log"
     process = start_long_run(out, log)
     workers = _children(process.pid)
-    try:
-        os.killpg(process.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
-        returncode = process.wait(timeout=60)
-    finally:
-        process.kill()
-    output = log.read_text()
-    assert returncode == 130, output
-    assert output.splitlines()[-1] == RESUME_LINE and output.count(RESUME_LINE) == 1, output
-    assert "Traceback" not in output and "KeyboardInterrupt" not in output, output
+    ctrl_c(process, log, RESUME_LINE)
     deadline = time.monotonic() + 15
     while any(map(_alive, workers)) and time.monotonic() < deadline:
         time.sleep(0.05)

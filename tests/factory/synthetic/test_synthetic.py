@@ -263,7 +263,8 @@ def test_a_mixed_selection_says_which_source_it_means(scenes) -> None:
     everyone = chosen()
     real_ids = [i for s, i in everyone if s == "real"]
     assert [i for s, i in everyone if s == "synthetic"] == list(range(8))
-    assert chosen("select.ped_ids=[1,2,3]") == [*(("real", i) for i in (1, 2, 3)), *(("synthetic", i) for i in (1, 2, 3))]
+    both = [("real", 1), ("real", 2), ("real", 3), ("synthetic", 1), ("synthetic", 2), ("synthetic", 3)]
+    assert chosen("select.ped_ids=[1,2,3]") == both
     assert chosen("select.ped_ids=[1,2,3]", "select.source=synthetic") == [("synthetic", i) for i in (1, 2, 3)]
     assert chosen("select.max_pedestrians=2") == [("real", real_ids[0]), ("real", real_ids[1]), ("synthetic", 0),
                                                   ("synthetic", 1)], "the first 2 of each source, not 2 real ones"
