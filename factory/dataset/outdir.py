@@ -122,6 +122,9 @@ def exclusive_out_dir(out_dir: Path, where: str | None = None) -> Iterator[None]
         except BlockingIOError:
             raise FactoryError(f"out_dir {where} is being written by another factory run right now; wait for it "
                                "to finish (then run this command again) or use another out_dir") from None
+        except OSError as exc:  # a filesystem without flock on directories (some network mounts)
+            log.warning("cannot lock out_dir %s (%s): a second run into it at the same time is not refused",
+                        where, exc.strerror or exc)
         yield
     finally:
         os.close(handle)
