@@ -1,4 +1,5 @@
-"""``python -m factory.preview +scene=hotel out_dir=DIR``: look at a scene before rendering it.
+"""``python -m factory.preview +scene=hotel out_dir=DIR`` (console script ``socnav-preview``): look at a scene
+before rendering it.
 
 Writes into ``out_dir``:
 - ``<scene>_top.png``: the dataset's ``reference.png`` with the obstacle polygons, the authored
@@ -20,7 +21,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import cv2
-import hydra
 import matplotlib
 
 matplotlib.use("Agg")
@@ -28,10 +28,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from omegaconf import DictConfig  # noqa: E402
 
-from common.cli import run_job  # noqa: E402
+from common.cli import hydra_app  # noqa: E402
 from common.errors import ConfigError, FactoryError, InputFileError  # noqa: E402
 from common.geometry import polyline_length_m  # noqa: E402
-from common.paths import CONF_DIR, resolve_data_root  # noqa: E402
+from common.paths import resolve_data_root  # noqa: E402
 from factory.config import SceneConfig, register_configs, validate_camera  # noqa: E402
 from factory.sources.parsing import scene_homography  # noqa: E402
 
@@ -39,7 +39,6 @@ if TYPE_CHECKING:
     from factory.scene.load import Scene
 
 log = logging.getLogger("factory.preview")
-register_configs()
 
 
 def read_reference_image(scene_cfg: SceneConfig, data_root: Path) -> np.ndarray | None:
@@ -151,10 +150,10 @@ def run_preview(cfg: DictConfig) -> list[Path]:
     return [top, strip]
 
 
-@hydra.main(config_path=str(CONF_DIR), config_name="factory", version_base="1.3")
+@hydra_app("factory", register_configs, log, hint="interrupted")
 def main(cfg: DictConfig) -> None:
-    paths = run_job(lambda: run_preview(cfg), log)
-    for path in paths:
+    """Draw the scene's top view and depth strip into ``out_dir``."""
+    for path in run_preview(cfg):
         log.info("wrote %s", path)
 
 

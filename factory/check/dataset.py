@@ -11,16 +11,21 @@ Checks (every problem is listed, with its shard, sample key or member, and what 
 * **Tar structure**: headers are parsed here block by block (nothing is extracted), so truncation
   (inside a header, a member or the end-of-archive marker) and data hidden after the marker are
   reported, not raised. Only regular files with safe names; no duplicate keys within or across
-  shards; members of a sample consecutive; only ``depth.png`` and ``meta.json`` members. Any
-  other member (``.pyd``, ``.pickle``, ``.pth``...) is reported and never read, let alone loaded.
+  shards; members of a sample consecutive; only ``depth.png16`` (a schema-1 sample: ``depth.png``)
+  and ``meta.json`` members. Any other member (``.pyd``, ``.pickle``, ``.pth``...) is reported and
+  never read, let alone loaded.
 * **Samples** (:mod:`factory.dataset.samples` is the schema): exactly the documented fields with their
   types and lengths, finite numbers (``json.loads`` accepts NaN and Infinity, so they are looked
   for), valid and consistent scene/source/split/outcome/key, contiguous frames with
   ``t_s == frame / rate_hz``; the PNG's chunk CRCs and header (16-bit greyscale of shape
-  ``(n_frames * height_px, width_px)``) are checked before it is decoded once, then the depth is
+  ``(n_frames * height_px, width_px)``; schema 2: its ``socnav-depth`` chunk agrees with the meta)
+  are checked before it is decoded once, then the depth is
   range-checked (``depth_mm <= max_range_m * 1000``, i.e. ``p <= 1``) and ``min_depth_m`` compared
   with it. Per-shard sample and frame counts must equal the manifest's; with the manifest's own
   totals check this proves the per-scene/source/split totals.
+
+One shard (``python -m factory.check x.tar``, :func:`check_shard`): its structure and samples, and
+against its manifest entry when the manifest beside it lists it.
 
 Exit status: 0 clean, 1 problems found (listed on stdout), 2 usage error (no such path, not a
 dataset). ``--workers`` threads decode PNGs (or hash shards with ``--fast``) side by side; the
@@ -47,12 +52,21 @@ from typing import Any, Final
 from tqdm import tqdm
 
 from common import storage
+from common.errors import InputFileError
 from common.hashing import sha256_file
 from common.storage import Location
-from factory.check.manifest import directory_problems, expectation, load_manifest, locate, manifest_entries
+from factory.check.manifest import (
+    directory_problems,
+    expectation,
+    listed_entry,
+    load_manifest,
+    locate,
+    manifest_entries,
+    shard_name_entry,
+)
 from factory.check.report import CheckReport, ShardTally, count_problems, short_repr
 from factory.check.sample import Expectation, check_sample
-from factory.dataset.samples import SAMPLE_EXTS
+from factory.dataset.samples import MEMBER_EXTS
 from factory.dataset.shards import split_member_name
 from factory.dataset.tar_reader import (
     MEMBER_KINDS,
@@ -125,9 +139,9 @@ class ShardScanner:
             self.problem(key, f"duplicate member {name!r} within one sample (not read)")
             return
         self.exts.add(ext)
-        if ext not in SAMPLE_EXTS:
+        if ext not in MEMBER_EXTS:
             self.problem(key, f"forbidden member {name!r}: extension {ext!r} is not one of "
-                         f"{', '.join(SAMPLE_EXTS)} (never read or decoded)")
+                         f"{', '.join(MEMBER_EXTS)} (never read or decoded)")
             return
         self.payloads[ext] = member.read()
 
@@ -207,7 +221,8 @@ class _Run:
     hashes: dict[str, Future] = field(default_factory=dict)  # --fast with a pool: name -> sha256 being computed
 
 
-def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
+def _check_shard_file(run: _Run, entry: dict[str, Any], listed: bool = True) -> None:
+    """Check one shard; ``listed``: against its manifest entry (size, sha256, counts), else on its own."""
     name, report = entry["name"], run.report
     path = storage.join(run.root, name)
     try:
@@ -220,7 +235,7 @@ def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
         return
     report.shards += 1
     report.bytes += size
-    if size != entry.get("bytes"):
+    if listed and size != entry.get("bytes"):
         report.add(name, None, f"size is {size} bytes, manifest says {short_repr(entry.get('bytes'))}")
     try:
         if run.fast:
@@ -231,12 +246,12 @@ def _check_shard_file(run: _Run, entry: dict[str, Any]) -> None:
             digest = scan_shard(path, size, scanner, run.bar.update)
             report.samples += scanner.tally.samples
             report.frames += scanner.tally.frames
-            for message in count_problems(entry, scanner.tally):
+            for message in count_problems(entry, scanner.tally) if listed else ():
                 report.add(name, None, message)
     except OSError as exc:
         report.add(name, None, f"cannot be read ({exc.strerror or exc})")
         return
-    if digest != entry.get("sha256"):
+    if listed and digest != entry.get("sha256"):
         claimed = short_repr(entry.get("sha256"), 70)
         report.add(name, None, f"sha256 mismatch: the file's is {digest}, the manifest says {claimed}")
 
@@ -252,6 +267,40 @@ def _regular_sizes(root: Location, entries: list[dict[str, Any]]) -> dict[str, i
         if regular:
             sizes[entry["name"]] = size
     return sizes
+
+
+def check_shard(path: str | Path, workers: int = 1) -> CheckReport:
+    """Verify one shard file (local or a URL): its tar structure and every sample (full check).
+
+    If the ``manifest.json`` beside it lists it, the shard is checked against that entry as in
+    :func:`check_dataset` (size, sha256, sample and frame counts, the manifest config's camera and
+    rate); otherwise its samples must only agree with its name (``<scene>-<source>-<split>-<k>.tar``),
+    and the report says what could not be checked. Dataset-wide rules (the other shards, totals,
+    leftovers) are :func:`check_dataset`'s.
+
+    Raises:
+        InputFileError: no such shard file.
+    """
+    started = time.perf_counter()
+    root, name = storage.parent(path), storage.base_name(path)
+    if not storage.is_file(path):
+        raise InputFileError(path, "no such shard file")
+    report = CheckReport(root=str(path), fast=False)
+    manifest, entry = listed_entry(root, name)
+    listed = entry is not None
+    if entry is None:
+        report.note = "no manifest beside it lists it: its size, sha256 and counts are not checked"
+        entry = shard_name_entry(name, report)
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="check") if workers > 1 else None
+    try:
+        with tqdm(disable=True) as bar:
+            run = _Run(root, manifest, False, report, bar, pool, ahead=2 * workers if pool else 0)
+            _check_shard_file(run, entry, listed)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    report.elapsed_s = time.perf_counter() - started
+    return report
 
 
 def check_dataset(path: str | Path, fast: bool = False, progress: bool = False, workers: int = 1) -> CheckReport:

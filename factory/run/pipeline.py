@@ -9,13 +9,14 @@ dataset made in a local staging directory the same way, then published (:mod:`fa
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
@@ -28,7 +29,14 @@ from common.storage import is_remote
 from factory.config import EXECUTION_KEYS, RayConfig, SyntheticConfig, validate_factory_config
 from factory.dataset.assemble import assemble_shards
 from factory.dataset.manifest import MANIFEST_NAME, build_manifest, code_version, manifest_bytes, read_manifest
-from factory.dataset.outdir import PARTIAL_DIR, OutDirState, crash_point, prepare_out_dir, remove_stale_temporaries
+from factory.dataset.outdir import (
+    PARTIAL_DIR,
+    OutDirState,
+    crash_point,
+    exclusive_out_dir,
+    prepare_out_dir,
+    remove_stale_temporaries,
+)
 from factory.dataset.publish import finish_complete, prepare_remote, publish, staging_dir
 from factory.dataset.samples import sample_key
 from factory.dataset.shards import write_atomic
@@ -120,23 +128,41 @@ def build_population(cfg: DictConfig, scene: Scene) -> tuple[list[PosedTrack], l
     return world, _select(cfg, recorded), skipped
 
 
+RECORDED_SOURCES: Final = {"real": ("real",), "synthetic": ("synthetic",), "mixed": ("real", "synthetic")}
+
+
 def _select(cfg: DictConfig, recorded: list[PosedTrack]) -> list[PosedTrack]:
-    """The recorded trajectories ``select`` chooses; choosing none is an error, not an empty dataset."""
-    chosen, limit = recorded, cfg.select.max_pedestrians
+    """The recorded trajectories ``select`` chooses (:class:`~factory.config.SelectConfig`), in recorded
+    order; choosing none is an error, not an empty dataset."""
+    limit = cfg.select.max_pedestrians
+    source = OmegaConf.select(cfg, "select.source")  # absent from the configs of older datasets' manifests
+    sources = RECORDED_SOURCES[cfg.agents]
     if limit is not None and limit < 1:
         raise ConfigError("select.max_pedestrians", f"must be >= 1 (or null for all), got {limit}")
-    if cfg.select.ped_ids is not None:
+    if source is not None and source not in sources:
+        raise ConfigError("select.source", f"agents={cfg.agents} records {' and '.join(sources)} trajectories, "
+                          f"not {source!r} (null: all of them)")
+    keys: set[str] = set()
+    picked = []
+    for name in [source] if source is not None else sources:
+        mine = [t for t in recorded if t.track.source == name]
+        if cfg.select.ped_ids is not None:
+            mine = [t for t in mine if t.track.ped_id in set(cfg.select.ped_ids)]
+        mine = mine if limit is None else mine[:limit]
+        keys.update(t.key for t in mine)
+        picked.append(f"{len(mine)} {name}")
+    if cfg.select.ped_ids is not None and not keys:
         wanted = sorted(set(cfg.select.ped_ids))
-        chosen = [t for t in chosen if t.track.ped_id in wanted]
-        if not chosen:
-            shown = ", ".join(map(str, wanted[:5])) + (" ..." if len(wanted) > 5 else "")
-            raise ConfigError("select.ped_ids", f"no usable {cfg.agents} trajectory of scene {cfg.scene.name} "
-                              f"has one of the ids [{shown}]")
-    if limit is not None:
-        chosen = chosen[:limit]
-    if not chosen:
+        shown = ", ".join(map(str, wanted[:5])) + (" ..." if len(wanted) > 5 else "")
+        raise ConfigError("select.ped_ids", f"no usable {' or '.join([source] if source else sources)} trajectory "
+                          f"of scene {cfg.scene.name} has one of the ids [{shown}]")
+    if not keys:
         raise FactoryError(f"scene {cfg.scene.name}: nothing to render (no usable {cfg.agents} trajectory)")
-    return chosen
+    if len(sources) > 1 and (limit is not None or cfg.select.ped_ids is not None or source is not None):
+        level = logging.WARNING if any(p.startswith("0 ") for p in picked) else logging.INFO
+        log.log(level, "select: recording %s trajectories (ids and max_pedestrians apply to each source; "
+                "select.source=real|synthetic records one)", " + ".join(picked))
+    return [t for t in recorded if t.key in keys]
 
 
 def count_outside_map(scene: Scene, tracks: list[PosedTrack]) -> int:
@@ -174,17 +200,19 @@ def run_factory(cfg: DictConfig) -> FactoryReport:
     fingerprint = {"config": content_config(cfg), "code_version": code_version()}
     report = FactoryReport(out_dir=target, state="", skipped=skipped, outside_map=outside)
     if not is_remote(target):
-        return _make_dataset(cfg, scene, world, units, target, fingerprint, report, started)
+        with exclusive_out_dir(target):
+            return _make_dataset(cfg, scene, world, units, target, fingerprint, report, started)
     staging = staging_dir(cfg.staging_dir, target)
-    if prepare_remote(target, fingerprint, cfg.overwrite) is OutDirState.COMPLETE:
-        finish_complete(target, staging)
-        report.state = "already complete"
-        return _fill_from_manifest(report, read_manifest(target), started)
     where = f"{target} (staged in {staging})"
-    _make_dataset(cfg, scene, world, units, staging, fingerprint, report, started, where)
-    if report.state == "already complete":  # a run killed while publishing: its staged dataset is whole
-        report.state = "resumed"
-    publish(staging, target, fingerprint)
+    with exclusive_out_dir(staging, where):  # this machine's runs into one URL share its staging dir
+        if prepare_remote(target, fingerprint, cfg.overwrite) is OutDirState.COMPLETE:
+            finish_complete(target, staging)
+            report.state = "already complete"
+            return _fill_from_manifest(report, read_manifest(target), started)
+        _make_dataset(cfg, scene, world, units, staging, fingerprint, report, started, where)
+        if report.state == "already complete":  # a run killed while publishing: its staged dataset is whole
+            report.state = "resumed"
+        publish(staging, target, fingerprint)
     report.out_dir = target
     report.wall_s = time.perf_counter() - started
     return report
@@ -210,12 +238,17 @@ def _make_dataset(
     spec = WorldSpec.from_config(cfg, scene.name, scene.map_urdf, scene.ground_urdf, world)
     _render_units(cfg, spec, units, records, partial_dir, report)
     parts = [(unit_paths(partial_dir, u.index)[0], records[u.index]) for u in units]
-    shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
-    near = sum(sample["near_plane_frames"] for record in records.values() for sample in record["samples"])
-    warnings = {"trajectories_leaving_map": report.outside_map, "frames_at_near_plane": near}
-    manifest = build_manifest(fingerprint["config"], scene.inputs, shards, report.skipped, warnings)
-    crash_point("manifest")
-    write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(manifest))
+    try:
+        shards = assemble_shards(out_dir, scene.name, parts, cfg.writer.maxcount, cfg.writer.maxsize)
+        near = sum(sample["near_plane_frames"] for record in records.values() for sample in record["samples"])
+        warnings = {"trajectories_leaving_map": report.outside_map, "frames_at_near_plane": near}
+        manifest = build_manifest(fingerprint["config"], scene.inputs, shards, report.skipped, warnings)
+        crash_point("manifest")
+        write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(manifest))
+    except OSError as exc:  # a full disk, a quota: the rendered units are kept in .partial/
+        raise FactoryError(f"out_dir {where or out_dir}: cannot write the shards ({exc.strerror or exc}); the "
+                           f"{len(units)} rendered units are kept: make room and run the same command again to "
+                           "finish") from None
     crash_point("cleanup")
     shutil.rmtree(partial_dir)
     report.state = "resumed" if report.resumed_units else "written"
@@ -237,11 +270,12 @@ def _render_units(
             results = run_ray(spec, todo, partial_dir, to_typed(RayConfig, cfg.ray, "ray"))
         else:
             results = run_local(spec, todo, partial_dir, cfg.workers)
-        for unit, record in results:
-            records[unit.index] = record
-            report.rendered_frames += unit.n_frames
-            bar.update(unit.n_frames)
-            crash_point("unit")  # test hook (factory.dataset.outdir): this unit's tar and record are committed
+        with contextlib.closing(results):  # an exception here (Ctrl-C) stops the workers at once
+            for unit, record in results:
+                records[unit.index] = record
+                report.rendered_frames += unit.n_frames
+                bar.update(unit.n_frames)
+                crash_point("unit")  # test hook (factory.dataset.outdir): this unit's tar and record are committed
 
 
 def _fill_from_manifest(report: FactoryReport, manifest: dict[str, Any], started: float) -> FactoryReport:
