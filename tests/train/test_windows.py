@@ -207,7 +207,8 @@ def test_schema_1_shards_give_the_same_windows(tiny_root: Path, tmp_path: Path) 
 
     def windows(dataset: Path) -> list[tuple]:
         refs, _ = scan_datasets([dataset], source="real", scenes=None)
-        spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean")
+        spec = WindowSpec(frames=3, pad_start=False, input_hw=NATIVE_HW, pool="mean", coordinates="world",
+                          target_steps=1)
         plan = plan_epoch(refs, spec, epoch=0, seed=0, stride=1, shuffle=False, world_size=1, workers=1,
                           batch_size=1, drop_last=False)
         stream = WindowStream(plan, 0, spec, PositionNormaliser.from_points(r.box_m for r in refs), 0, 0, 0,
