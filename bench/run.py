@@ -47,6 +47,8 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                         help="where hotel-real and eth-real are (factory runs' default out_dir names)")
     parser.add_argument("--trainer-trajectories", type=int, default=150, help="fine-tuning budget of each run")
     parser.add_argument("--trainer-rounds", type=int, default=2, help="baseline/current pairs")
+    parser.add_argument("--trainer-layouts", default="1x2",
+                        help="comma-separated PxT (processes x threads), e.g. 1x2,2x1 (P > 1 runs torchrun DDP)")
     parser.add_argument("--out", type=Path, default=REPO_ROOT / "BENCHMARKS.md", help="markdown file to update")
     parser.add_argument("--no-write", action="store_true", help="print the sections instead of writing them")
     return parser.parse_args(argv)
@@ -80,7 +82,8 @@ def benchmarks(args: argparse.Namespace) -> dict[str, Callable[[], Section]]:
         "synthetic": lambda: synthetic.synthetic_section(args.synthetic_scenes, trajectories),
         "full": lambda: scaling.full_section(args.full_scenes, args.workers, camera),
         "trainer": lambda: trainer.trainer_section(args.trainer_baseline, args.trainer_data_root.resolve(),
-                                                   args.trainer_trajectories, args.trainer_rounds),
+                                                   args.trainer_trajectories, args.trainer_rounds,
+                                                   tuple(args.trainer_layouts.split(","))),
     }
     for entry in pending.ENTRIES:
         table[entry.name] = lambda e=entry: pending.section(e, args.quick)

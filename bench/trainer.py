@@ -1,15 +1,18 @@
 """The trainer end to end, today's code against an earlier revision's, on the same shards, interleaved.
 
-    python -m bench.run --only trainer --trainer-data-root /data/datasets --trainer-baseline 195ab7c
+    python -m bench.run --only trainer --trainer-data-root /data/datasets --trainer-baseline 195ab7c \
+        --trainer-layouts 1x2,2x1
 
 Each side runs its own ``python -m train.run`` (the baseline from a temporary ``git worktree`` of
 ``--trainer-baseline``, so its code is exactly that commit's) with one identical config: fine-tuning
 only, 1 epoch on a fixed key-hash budget of train-split trajectories of ``hotel-real`` and
 ``eth-real``, ``preset=cpu`` (80x60, T = 10, batch 32, one loader worker, the trainer's thread
-setting). Windows/s is the trainer's own figure (``metrics.csv``: training windows over the
+setting). Each *layout* ``PxT`` runs P processes of T torch threads: ``1x2`` is one process on both
+cores; ``2x1`` is ``torchrun --nproc_per_node=2`` (DDP over gloo, batch 32 per rank) with one thread
+each. Windows/s is the trainer's own figure (``metrics.csv``: training windows over the
 seconds of the training loop, loader and optimiser included); CPU-s per 1,000 windows counts the
 whole process tree (start-up and validation included). Rounds alternate baseline and current, so
-both see the same machine load; the speed-up is the ratio of medians.
+both see the same machine load; the speed-up is the ratio of medians, per layout and best against best.
 """
 
 from __future__ import annotations
@@ -35,10 +38,11 @@ DATASETS: Final = ("hotel-real", "eth-real")
 
 @dataclass(frozen=True)
 class TrainerRun:
-    """Attributes: side (``baseline`` | ``current``); windows trained; windows_per_s (training loop);
+    """Attributes: side (``baseline`` | ``current``); layout (``PxT``: processes x threads); windows trained; windows_per_s (training loop);
     cpu_s (whole process tree); wall_s (whole command)."""
 
     side: str
+    layout: str
     windows: int
     windows_per_s: float
     cpu_s: float
@@ -51,23 +55,46 @@ def _overrides(data_root: Path, trajectories: int, out_dir: Path) -> list[str]:
             "progress=false", f"hydra.run.dir={out_dir}"]
 
 
-def run_trainer(side: str, code_dir: Path, overrides: list[str], out_dir: Path) -> TrainerRun:
-    """One ``python -m train.run`` from ``code_dir`` (its code, this interpreter's packages)."""
+def parse_layout(layout: str) -> tuple[int, int]:
+    """``"2x1"`` -> (2 processes, 1 thread each).
+
+    Raises:
+        ValueError: not ``PxT`` with positive integers.
+    """
+    processes, sep, threads = layout.partition("x")
+    if not (sep and processes.isdigit() and threads.isdigit() and int(processes) > 0 and int(threads) > 0):
+        raise ValueError(f"--trainer-layouts: {layout!r} is not PxT (processes x threads, e.g. 1x2 or 2x1)")
+    return int(processes), int(threads)
+
+
+def trainer_command(layout: str, overrides: list[str]) -> list[str]:
+    """``python -m train.run`` for one process, ``torchrun --standalone --nproc_per_node=P`` for more."""
+    processes, threads = parse_layout(layout)
+    launcher = [sys.executable, "-m"] if processes == 1 else [
+        sys.executable, "-m", "torch.distributed.run", "--standalone", f"--nproc_per_node={processes}", "-m"]
+    return [*launcher, "train.run", *overrides, f"threads={threads}"]
+
+
+def run_trainer(side: str, layout: str, code_dir: Path, overrides: list[str], out_dir: Path) -> TrainerRun:
+    """One training command from ``code_dir`` (its code, this interpreter's packages)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "train.run", *overrides], cwd=code_dir, capture_output=True, text=True)
+    done = subprocess.run(trainer_command(layout, overrides), cwd=code_dir, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if done.returncode != 0:
-        raise RuntimeError(f"{side} trainer failed ({done.returncode}): {done.stderr[-2000:]}")
+        raise RuntimeError(f"{side} trainer ({layout}) failed ({done.returncode}): {done.stderr[-2000:]}")
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     with open(out_dir / "metrics.csv") as handle:
         row = list(csv.DictReader(handle))[-1]
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return TrainerRun(side, int(row["train_windows"]), float(row["windows_per_s"]), cpu, wall)
+    return TrainerRun(side, layout, int(row["train_windows"]), float(row["windows_per_s"]), cpu, wall)
 
 
-def compare(baseline_rev: str, data_root: Path, trajectories: int, rounds: int) -> list[TrainerRun]:
-    """Alternate baseline and current runs ``rounds`` times."""
+def compare(baseline_rev: str, data_root: Path, trajectories: int, rounds: int,
+            layouts: tuple[str, ...]) -> list[TrainerRun]:
+    """Alternate baseline and current runs of every layout, ``rounds`` times."""
+    for layout in layouts:
+        parse_layout(layout)
     runs: list[TrainerRun] = []
     with tempfile.TemporaryDirectory(prefix="bench-trainer-") as tmp:
         baseline_dir = Path(tmp) / "baseline"
@@ -75,33 +102,43 @@ def compare(baseline_rev: str, data_root: Path, trajectories: int, rounds: int) 
                        check=True, capture_output=True)
         try:
             for k in range(rounds):
-                for side, code in (("baseline", baseline_dir), ("current", REPO_ROOT)):
-                    out = Path(tmp) / f"{side}-{k}"
-                    runs.append(run_trainer(side, code, _overrides(data_root, trajectories, out), out))
-                    log.info("%s", runs[-1])
+                for layout in layouts:
+                    for side, code in (("baseline", baseline_dir), ("current", REPO_ROOT)):
+                        out = Path(tmp) / f"{side}-{layout}-{k}"
+                        runs.append(run_trainer(side, layout, code, _overrides(data_root, trajectories, out), out))
+                        log.info("%s", runs[-1])
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(baseline_dir)], cwd=REPO_ROOT,
                            capture_output=True)
     return runs
 
 
-def trainer_section(baseline_rev: str, data_root: Path, trajectories: int, rounds: int) -> Section:
-    runs = compare(baseline_rev, data_root, trajectories, rounds)
+def trainer_section(baseline_rev: str, data_root: Path, trajectories: int, rounds: int,
+                    layouts: tuple[str, ...] = ("1x2",)) -> Section:
+    runs = compare(baseline_rev, data_root, trajectories, rounds, layouts)
     rows, medians = [], {}
-    for side in ("baseline", "current"):
-        mine = [r for r in runs if r.side == side]
-        rate = statistics.median(r.windows_per_s for r in mine)
-        cpu_per_k = statistics.median(1000 * r.cpu_s / r.windows for r in mine)
-        medians[side] = (rate, cpu_per_k)
-        label = f"baseline {baseline_rev}" if side == "baseline" else "current"
-        rows.append([label, mine[0].windows, " / ".join(f"{r.windows_per_s:.0f}" for r in mine), rate, cpu_per_k])
-    speedup = medians["current"][0] / medians["baseline"][0]
-    cpu_ratio = medians["baseline"][1] / medians["current"][1]
+    for layout in layouts:
+        for side in ("baseline", "current"):
+            mine = [r for r in runs if r.side == side and r.layout == layout]
+            rate = statistics.median(r.windows_per_s for r in mine)
+            cpu_per_k = statistics.median(1000 * r.cpu_s / r.windows for r in mine)
+            medians[side, layout] = (rate, cpu_per_k)
+            label = f"baseline {baseline_rev}" if side == "baseline" else "current"
+            rows.append([label, layout, mine[0].windows, " / ".join(f"{r.windows_per_s:.0f}" for r in mine), rate,
+                         cpu_per_k])
+    ratios = [f"{layout}: **{medians['current', layout][0] / medians['baseline', layout][0]:.2f}x** windows/s "
+              f"({medians['baseline', layout][1] / medians['current', layout][1]:.2f}x fewer CPU-s per window)"
+              for layout in layouts]
+    best = {side: max(layouts, key=lambda lay: medians[side, lay][0]) for side in ("baseline", "current")}
+    best_ratio = medians["current", best["current"]][0] / medians["baseline", best["baseline"]][0]
     body = [
         f"Fine-tune 1 epoch on {trajectories} train-split trajectories of {' + '.join(DATASETS)} (key-hash budget), "
-        "preset=cpu (80x60, T=10, batch 32, 1 loader worker); rounds alternate baseline and current.", "",
-        *table(["trainer", "windows / epoch", "windows/s per round", "windows/s (median)",
+        "preset=cpu (80x60, T=10, batch 32 per process, 1 loader worker per process); layout PxT = P processes "
+        "(torchrun DDP when P > 1) of T threads; rounds alternate baseline and current.", "",
+        *table(["trainer", "layout", "windows / epoch", "windows/s per round", "windows/s (median)",
                 "CPU-s per 1,000 windows (median)"], rows), "",
-        f"**Speed-up: {speedup:.2f}x windows/s** ({cpu_ratio:.2f}x fewer CPU-seconds per window, whole process).",
+        "Speed-up, same layout: " + "; ".join(ratios) + ".",
+        f"**Best layout against best layout: {best_ratio:.2f}x windows/s** (current {best['current']}, "
+        f"baseline {best['baseline']}).",
     ]
     return Section("trainer", "Trainer throughput: current vs baseline (same shards, same config)", tuple(body))
