@@ -36,19 +36,23 @@ BASELINES: Final = ("orca", "sfm", "gt", "cv")
 
 @dataclass(frozen=True)
 class CurveRun:
-    """Attributes: label; train_dir (its metrics.csv); report (its evaluation report dir); windows (trained on)."""
+    """Attributes: label; train_dir (its metrics.csv); report (its evaluation report dir); windows (trained on);
+    train_lv, val_lv: the velocity loss ``Lv`` of the run's last epoch on its train and validation windows
+    (None where not logged)."""
 
     label: str
     train_dir: Path
     report: Path
     windows: int
+    train_lv: float | None = None
+    val_lv: float | None = None
 
 
-def windows_seen(train_dir: Path) -> int:
-    """Windows a run trained on, over all its stages (``metrics.csv``'s last ``windows_seen``).
+def last_epoch(train_dir: Path) -> dict[str, str]:
+    """The last row of a run's ``metrics.csv`` (its final epoch, whatever the stage).
 
     Raises:
-        InputFileError: no metrics.csv, or no such column.
+        InputFileError: no metrics.csv, or no windows_seen column.
     """
     path = train_dir / "metrics.csv"
     if not path.is_file():
@@ -57,7 +61,16 @@ def windows_seen(train_dir: Path) -> int:
         rows = list(csv.DictReader(handle))
     if not rows or not rows[-1].get("windows_seen"):
         raise InputFileError(path, "no windows_seen column (a run of an older trainer)")
-    return int(rows[-1]["windows_seen"])
+    return rows[-1]
+
+
+def windows_seen(train_dir: Path) -> int:
+    """Windows a run trained on, over all its stages (``metrics.csv``'s last ``windows_seen``)."""
+    return int(last_epoch(train_dir)["windows_seen"])
+
+
+def _number(text: str | None) -> float | None:
+    return float(text) if text not in (None, "", "nan") else None
 
 
 def parse_run(text: str) -> CurveRun:
@@ -66,7 +79,9 @@ def parse_run(text: str) -> CurveRun:
     train_dir, sep2, report = dirs.partition(":")
     if not (sep and sep2 and label and train_dir and report):
         raise ValueError(f"--run {text!r}: expected LABEL=TRAIN_DIR:REPORT_DIR")
-    return CurveRun(label, Path(train_dir), Path(report), windows_seen(Path(train_dir)))
+    last = last_epoch(Path(train_dir))
+    return CurveRun(label, Path(train_dir), Path(report), int(last["windows_seen"]), _number(last.get("train_lv")),
+                    _number(last.get("val_lv")))
 
 
 def curve_tables(runs: Sequence[CurveRun], baselines: Path, reference: str, spec: BootstrapSpec) -> tuple[
@@ -81,12 +96,13 @@ def curve_tables(runs: Sequence[CurveRun], baselines: Path, reference: str, spec
     values = {renamed.get(label, label): v for label, v in data.values.items()}
     data = type(data)(data.keys, data.metrics, values)
     intervals = policy_intervals(data, spec)
-    rows = {r.label: {"windows": r.windows} for r in runs}
     means = means_table("Closed-loop metrics [95% interval]", {r.label: intervals[r.label] for r in runs}
                         | {b: intervals[b] for b in BASELINES if b in intervals}, METRICS,
                         bootstrap_note(spec, len(data.keys), paired=False))
-    windows = Table("Training windows seen (all stages)", ["Run", "Windows"],
-                    [[label, f"{row['windows']:,}"] for label, row in rows.items()])
+    loss = lambda value: "-" if value is None else f"{value:.4f}"  # noqa: E731
+    windows = Table("Training windows seen (all stages) and the last epoch's velocity loss",
+                    ["Run", "Windows", "Train Lv", "Validation Lv"],
+                    [[r.label, f"{r.windows:,}", loss(r.train_lv), loss(r.val_lv)] for r in runs])
     diffs = paired_differences(data, [(r.label, reference) for r in runs], spec)
     difference = difference_table(f"Difference to {reference}", diffs, ("collisions", "success", "ade_m", "fde_m",
                                   "social_score"), bootstrap_note(spec, len(data.keys), paired=True))

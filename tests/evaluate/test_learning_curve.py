@@ -17,7 +17,8 @@ QUICK = ("datasets.names=[hotel-real]", "report.videos=0", "report.plots=false",
 
 def _train_dir(path: Path, windows: int) -> Path:
     path.mkdir(parents=True)
-    (path / "metrics.csv").write_text(f"stage,epoch,windows_seen\npretrain,0,{windows // 2}\nfinetune,0,{windows}\n")
+    (path / "metrics.csv").write_text("stage,epoch,windows_seen,train_lv,val_lv\n"
+                                      f"pretrain,0,{windows // 2},0.9,1.0\nfinetune,0,{windows},0.25,{windows / 1e4}\n")
     return path
 
 
@@ -31,7 +32,7 @@ def test_a_curve_of_two_runs_against_the_baselines(datasets_root, tmp_path: Path
         args += ["--run", f"{name}={_train_dir(tmp_path / f'{name}-train', windows)}:{tmp_path / f'{name}-report'}"]
     assert main(args) == 0, capsys.readouterr().err
     md = (tmp_path / "curve" / "learning_curve.md").read_text()
-    assert "| small | 1,000 |" in md and "| large | 5,000 |" in md
+    assert "| small | 1,000 | 0.2500 | 0.1000 |" in md and "| large | 5,000 | 0.2500 | 0.5000 |" in md
     assert "| Collisions / episode | large − cv |" in md and "| gt |" in md
     assert (tmp_path / "curve" / "learning_curve.png").stat().st_size > 10_000
 
