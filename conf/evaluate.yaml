@@ -39,7 +39,7 @@ metrics:                # paper (Metrics): personal circles r1, r2, r3 and the c
 
 planner:                # the global grid path ORCA and SFM head along (crowd.planner.GridPlanner)
   enabled: true
-  clearance_m: 0.3      # body radius 0.2 m + 0.1 m
+  clearance_margin_m: 0.1  # the path keeps humans.body_radius_m + this from obstacles and bounds
   resolution_m: 0.1
   waypoint_reach_m: 0.5
 

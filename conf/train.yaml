@@ -39,8 +39,11 @@ hydra:
       socnav-train (python -m train.run): the DeepSocNav trainer (pre-training on synthetic, fine-tuning on real).
         socnav-train out_dir=runs/a         a run dir; the same command again resumes it (README.md, "Try it small")
   run:
-    # The run directory: out_dir when given (so its run.log and .hydra/ are inside it), else a new one.
+    # The run directory: out_dir when given (so its run.log is inside it), else a new one.
     dir: ${socnav.first_set:${out_dir},outputs/train/${now:%Y-%m-%d_%H-%M-%S}}
+  # No .hydra/ copy: Hydra would write it before the trainer can refuse a command whose config differs
+  # from the run's, leaving a config.yaml the run never trained with; the trainer writes config.yaml.
+  output_subdir: null
   sweep:
     dir: multirun/train/${now:%Y-%m-%d_%H-%M-%S}
     subdir: ${hydra.job.override_dirname}

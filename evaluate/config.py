@@ -176,7 +176,7 @@ def validate_evaluate_config(cfg: DictConfig) -> None:
     radii, costs = list(cfg.metrics.social_radii_m), list(cfg.metrics.social_costs)
     _check(len(radii) == len(costs) > 0, "metrics.social_costs", "needs one cost per radius")
     _check(radii == sorted(radii) and radii[0] > 0, "metrics.social_radii_m", "must be increasing and > 0")
-    _check(cfg.planner.clearance_m >= 0, "planner.clearance_m", "must be >= 0")
+    _check(cfg.planner.clearance_margin_m >= 0, "planner.clearance_margin_m", "must be >= 0")
     _check(cfg.planner.resolution_m > 0, "planner.resolution_m", "must be > 0")
     validate_camera(cfg.camera)
     _check(cfg.workers >= 1, "workers", f"must be >= 1, got {cfg.workers}")

@@ -31,13 +31,14 @@ class PlannerConfig:
 
     Attributes:
         enabled: false = head straight for the goal.
-        clearance_m: distance the path keeps from obstacles, metres.
+        clearance_margin_m: what the path keeps from obstacles beyond the body radius, metres (as the
+            factory's ``synthetic.planner_clearance_margin_m``).
         resolution_m: grid cell, metres.
         waypoint_reach_m: head for the next waypoint within this distance of the current one, metres.
     """
 
     enabled: bool = MISSING
-    clearance_m: float = MISSING
+    clearance_margin_m: float = MISSING
     resolution_m: float = MISSING
     waypoint_reach_m: float = MISSING
 
@@ -70,7 +71,8 @@ class PolicyContext:
         cfg = self.planner_cfg
         if not cfg.enabled:
             return None
-        return GridPlanner(self.obstacles, self.bounds_m, clearance_m=cfg.clearance_m, resolution_m=cfg.resolution_m)
+        clearance_m = self.body_radius_m + cfg.clearance_margin_m
+        return GridPlanner(self.obstacles, self.bounds_m, clearance_m=clearance_m, resolution_m=cfg.resolution_m)
 
     def plan(self, start_m: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
         """(K, 2) waypoints from start to goal; the straight segment when there is no plan."""

@@ -3,7 +3,8 @@
 - :func:`check_handedness`: the pixel -> world map of the scene's homography must not mirror the
   place (:func:`factory.sources.homography.handedness`) over the scene's image, i.e. the first of
   ``source.image_size_px``, ``map.png``, ``reference_image`` whose size is known, else the region
-  the tracks cover in pixels. A mirrored scene is refused with the setting to fix
+  the tracks cover in pixels (1st-99th percentile, so that one absurd row, dropped later as
+  implausible, does not stretch it). A mirrored scene is refused with the setting to fix
   (``scene.homography_input`` for a ``.vsp`` source, ``scene.pixel_order`` otherwise) unless
   ``scene.accept_mirrored`` says to keep it.
 - :func:`walkway_report` / :func:`check_walkway`: the tracks, sampled at ``CHECK_RATE_HZ``, must
@@ -41,6 +42,7 @@ log = logging.getLogger(__name__)
 # Track points for the walkway fractions: the factory's default grid (rate_hz); the fractions
 # barely depend on it, and the check must not depend on how a run is configured.
 CHECK_RATE_HZ: Final = 10.0
+TRACK_REGION_PERCENTILES: Final = (1.0, 99.0)  # the handedness region when no image size is known
 
 
 @dataclass
@@ -134,9 +136,13 @@ def _image_region(
         if image is not None:
             height, width = image.shape[:2]
             return image_box_px(width, height), f"the {width}x{height} image {relative} (scene.{key})"
+    # Percentiles, not extremes: this check runs before implausible tracks are dropped, and one row at
+    # 1e9 m must not stretch the region over a horizon (it is dropped and counted afterwards).
     pixels = homography.world_to_pixels(np.vstack([t.positions_m for t in tracks.tracks]))
-    (c0, r0), (c1, r1) = pixels.min(axis=0), pixels.max(axis=0)
-    return (float(c0), float(r0), float(c1), float(r1)), "the pixels the tracks cover"
+    finite = pixels[np.isfinite(pixels).all(axis=1)]
+    pixels = finite if len(finite) else np.zeros((1, 2))
+    (c0, r0), (c1, r1) = np.percentile(pixels, TRACK_REGION_PERCENTILES, axis=0)
+    return (float(c0), float(r0), float(c1), float(r1)), "the pixels the tracks cover (1st-99th percentile)"
 
 
 def walkway_report(tracks: TrackSet, obstacles: ObstacleMap, boxes: Sequence[Box]) -> WalkwayReport:

@@ -81,7 +81,8 @@ def test_policy_settings_reach_the_policy_typed_from_one_place() -> None:
     assert sfm._model.params == replace(SocialForceParams(), fov_deg=90.0, view_range_m=5.0)
     changed = make_policy("orca", context, "policies.orca.params.time_horizon_s=5", "policies.orca.radius_margin_m=0")
     assert changed._params == replace(OrcaParams(), time_horizon_s=5.0, radius_m=0.2, max_speed_mps=2.0)
-    assert context.planner_cfg.clearance_m == 0.3 and orca.path.reach_m == 0.5
+    assert context.planner_cfg.clearance_margin_m == 0.1 and orca.path.reach_m == 0.5
+    assert context.planner.clearance_m == pytest.approx(context.body_radius_m + 0.1)
 
 
 def test_the_composed_config_pickles_for_process_launchers() -> None:

@@ -71,7 +71,8 @@ def test_five_experiment_multirun(setup: tuple[Path, Path], tmp_path: Path) -> N
     assert names == sorted(f"experiment={e},preset=tiny" for e in EXPERIMENTS)
     out = {e: sweep / f"experiment={e},preset=tiny" for e in EXPERIMENTS}
     for job in out.values():
-        for name in ("config.yaml", ".hydra/config.yaml", "metrics.csv", "results.json", "checkpoints/last.pt"):
+        assert not (job / ".hydra").exists()  # the trainer's config.yaml is the run's only config copy
+        for name in ("config.yaml", "metrics.csv", "results.json", "checkpoints/last.pt"):
             assert (job / name).is_file(), job / name
         assert any((job / "tb").iterdir())
     results = {e: json.loads((job / "results.json").read_text()) for e, job in out.items()}

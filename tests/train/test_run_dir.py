@@ -6,11 +6,15 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 from common.errors import ConfigError
+from common.paths import REPO_ROOT
+from tests.train.conftest import TINY_TRAIN
 from train.trainer import train
 
 
@@ -40,6 +44,20 @@ def test_another_config_is_refused_with_the_keys_that_differ(train_cfg, tmp_path
     with pytest.raises(ConfigError, match=r"out_dir.*another config.*stages.finetune.lr: 0.0001 -> 0.01.*overwrite"):
         train(train_cfg("stages.pretrain.epochs=2", "stages.finetune.lr=0.01", "resume=auto"))
     assert (tmp_path / "run" / "config.yaml").read_text() == config  # not rewritten with an lr never trained at
+
+
+def test_the_command_line_refusal_leaves_the_run_dir_as_it_was(tiny_root: Path, tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    args = [sys.executable, "-m", "train.run", *TINY_TRAIN, f"data.root={tiny_root}", f"out_dir={run}",
+            "stages.pretrain.datasets=[tiny-synthetic]", "stages.finetune.datasets=[tiny-real]"]
+    first = subprocess.run(args, cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-3000:]
+    before = {k: v for k, v in _snapshot(run).items() if k != "run.log"}
+    refused = subprocess.run([*args, "stages.finetune.lr=0.01"], cwd=REPO_ROOT, capture_output=True, text=True,
+                             timeout=300)
+    assert refused.returncode == 2 and "stages.finetune.lr: 0.0001 -> 0.01" in refused.stdout + refused.stderr
+    assert {k: v for k, v in _snapshot(run).items() if k != "run.log"} == before  # no .hydra/ copy rewritten
+    assert not (run / ".hydra").exists()
 
 
 def test_overwrite_replaces_the_run(train_cfg, tmp_path: Path) -> None:

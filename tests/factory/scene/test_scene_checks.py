@@ -239,3 +239,26 @@ def test_bounds_that_leave_the_tracks_out_are_refused(tmp_path: Path) -> None:
     far = write_ucy_scene(tmp_path, bounds_m=[100.0, 120.0, 100.0, 120.0])  # excludes every track
     with pytest.raises(InputFileError, match=r"a.vsp: 2 of 2 tracks \(100.0%\) cannot be real \(far_outside_bounds 2"):
         load_scene(far, tmp_path, tmp_path / "cache")
+
+
+def test_one_absurd_row_does_not_stretch_the_handedness_region() -> None:
+    """Without an image size the region is the tracks' 1st-99th percentile of pixels: a row at 1e9 m (dropped as
+    implausible after this check) cannot pull the region over a projective homography's horizon."""
+    from types import SimpleNamespace
+
+    from factory.scene.checks import _image_region
+    from factory.sources.homography import Homography
+    from factory.sources.tracks import Track, TrackSet
+
+    def track(ped: int, xy: np.ndarray) -> Track:
+        n = len(xy)
+        return Track(ped, np.arange(n) * 0.4, xy, np.zeros((n, 2)), xy[-1])
+
+    line = np.stack([np.linspace(0.0, 10.0, 200), np.linspace(0.0, 5.0, 200)], axis=1)
+    absurd = np.array([[0.0, 0.0], [1e9, 1e9]])
+    tracks = TrackSet((track(0, line), track(1, absurd)), {})
+    cfg = SimpleNamespace(source=SimpleNamespace(image_size_px=None), obstacle_map=None, reference_image=None)
+    homography = Homography(np.diag([0.05, -0.05, 1.0]), "col_row")  # 20 px per metre, row down
+    (c0, r0, c1, r1), text = _image_region(cfg, Path("/nonexistent"), homography, tracks)
+    assert "percentile" in text
+    assert -1.0 <= c0 and c1 <= 201.0 and -101.0 <= r0 and r1 <= 1.0  # the walked line, not the 1e9 row
