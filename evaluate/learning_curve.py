@@ -115,16 +115,18 @@ def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (matplotlib.ticker.NullFormatter)
 
     metrics = METRICS[:5]
     fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.6))
     x = np.array([r.windows for r in runs], float)
+    colours = dict(zip(BASELINES, ("tab:green", "tab:purple", "tab:gray", "tab:orange")))
     for ax, metric in zip(axes, metrics):
         for name in BASELINES:
             if name in intervals:
                 band = intervals[name][metric]
-                line = ax.axhline(band.estimate, lw=1, ls="--", label=name)
-                ax.axhspan(band.low, band.high, color=line.get_color(), alpha=0.12)
+                ax.axhline(band.estimate, lw=1, ls="--", color=colours[name], label=name)
+                ax.axhspan(band.low, band.high, color=colours[name], alpha=0.10)
         est = np.array([intervals[r.label][metric].estimate for r in runs])
         low = np.array([intervals[r.label][metric].low for r in runs])
         high = np.array([intervals[r.label][metric].high for r in runs])
@@ -132,6 +134,7 @@ def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict
         for r, xi, yi in zip(runs, x, est):
             ax.annotate(r.label, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decade labels only: no overlap
         ax.set_xlabel("training windows seen")
         ax.set_title(METRIC_TITLES[metric][0], fontsize=10)
     axes[0].legend(fontsize=7, loc="best")
