@@ -134,3 +134,9 @@ def test_the_second_variant_trains_with_speed_inputs_and_targets_ahead(train_cfg
     report = train(train_cfg("experiment=egoSpeedAhead", "stages.pretrain.enabled=false"))
     ckpt = read_checkpoint(report.policy_path)
     assert ckpt.inputs.coordinates == "ego_speed" and ckpt.config["data"]["target_steps"] == 5
+
+
+def test_the_third_variant_trains_reactive_in_the_heading_frame(train_cfg) -> None:
+    report = train(train_cfg("experiment=egoT1", "stages.pretrain.enabled=false"))
+    ckpt = read_checkpoint(report.policy_path)
+    assert ckpt.inputs.coordinates == "ego" and ckpt.model_spec.frames == 1
