@@ -9,7 +9,8 @@ a report of the baselines on the same episodes (ORCA, SFM, GT, CV). The runs are
 baselines on their shared episodes (:mod:`evaluate.compare`: the same pedestrians, refused otherwise).
 ``DIR`` gets ``learning_curve.md`` (per run: windows seen, every metric with its 95% bootstrap
 interval, and the paired difference to the reference, ``cv`` by default) and ``learning_curve.png``
-(each metric against windows seen, with the intervals, the baselines as bands).
+(each metric against windows seen, with the intervals, the baselines as bands; runs of one budget
+— seeds — side by side, the line through their mean).
 """
 
 from __future__ import annotations
@@ -109,6 +110,16 @@ def curve_tables(runs: Sequence[CurveRun], baselines: Path, reference: str, spec
     return [windows, means, difference], intervals
 
 
+def _spread_repeats(windows: Sequence[int]) -> np.ndarray:
+    """x positions: runs with the same windows seen (seeds of one budget) drawn 4% apart, not on top of each other."""
+    seen: dict[int, int] = {}
+    x = []
+    for w in windows:
+        x.append(w * 1.04 ** seen.get(w, 0))
+        seen[w] = seen.get(w, 0) + 1
+    return np.array(x, float)
+
+
 def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict[str, Interval]]) -> None:
     """Each metric against windows seen (log scale), the runs with their intervals, the baselines as bands."""
     import matplotlib
@@ -119,7 +130,8 @@ def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict
 
     metrics = METRICS[:5]
     fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.6))
-    x = np.array([r.windows for r in runs], float)
+    x = _spread_repeats([r.windows for r in runs])
+    budgets = sorted({r.windows for r in runs})
     colours = dict(zip(BASELINES, ("tab:green", "tab:purple", "tab:gray", "tab:orange")))
     for ax, metric in zip(axes, metrics):
         for name in BASELINES:
@@ -130,9 +142,12 @@ def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict
         est = np.array([intervals[r.label][metric].estimate for r in runs])
         low = np.array([intervals[r.label][metric].low for r in runs])
         high = np.array([intervals[r.label][metric].high for r in runs])
-        ax.errorbar(x, est, yerr=[est - low, high - est], fmt="o-", color="black", capsize=3, label="DeepSocNav")
-        for r, xi, yi in zip(runs, x, est):
-            ax.annotate(r.label, (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        ax.errorbar(x, est, yerr=[est - low, high - est], fmt="o", color="black", capsize=3, label="DeepSocNav")
+        means = [np.mean([e for r, e in zip(runs, est) if r.windows == b]) for b in budgets]
+        ax.plot(budgets, means, "-", color="black", lw=1)  # through the mean over seeds of each budget
+        for i, (r, xi, yi) in enumerate(zip(runs, x, est)):
+            repeat = sum(q.windows == r.windows for q in runs[:i])  # seeds of one budget: labels alternate below
+            ax.annotate(r.label, (xi, yi), textcoords="offset points", xytext=(4, 4 - 14 * (repeat % 2)), fontsize=7)
         ax.set_xscale("log")
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decade labels only: no overlap
         ax.set_xlabel("training windows seen")
