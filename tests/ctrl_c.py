@@ -10,11 +10,18 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 
+def _as_a_terminal_starts_it() -> None:
+    """In the child, before exec: SIGINT at its default, as a shell gives a foreground job. A test suite
+    started in the background (``nohup ... &``, some CI runners) has SIGINT ignored, which every child
+    would inherit, so the Ctrl-C under test would be ignored too."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def start(command: Sequence[str], cwd: Path, env: dict[str, str], console: Path) -> subprocess.Popen:
     """``command`` in a session of its own (its process group is what Ctrl-C hits), output into ``console``."""
     with open(console, "w") as handle:
         return subprocess.Popen(list(command), cwd=cwd, env=env, stdout=handle, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+                                start_new_session=True, preexec_fn=_as_a_terminal_starts_it)
 
 
 def wait_until(process: subprocess.Popen, console: Path, ready: Callable[[], bool], timeout_s: float = 300) -> None:
