@@ -32,7 +32,8 @@ Modules: ``config`` (schemas), ``index`` (which trajectories, from metadata), ``
 (window formation and shuffling), ``data`` (WebDataset pipeline, per-rank/worker plans),
 ``inputs`` (downscaling, coordinate normalisation), ``model``, ``loss``, ``loop`` (an epoch),
 ``trainer`` (stages, resume, outputs), ``setup``, ``checkpoint``, ``policy``, ``distributed``,
-``metrics_log``, ``bench`` (throughput), ``run`` (Hydra entry point).
+``metrics_log``, ``bench`` (throughput), ``export`` (a checkpoint's acting part), ``depth_reliance``
+(does a checkpoint use its depth view), ``run`` (Hydra entry point).
 """
 
 from importlib import import_module

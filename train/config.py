@@ -19,6 +19,7 @@ from omegaconf import MISSING
 
 from common.errors import ConfigError
 
+FRAME_ACTIVATIONS: Final = ("relu", "leaky_relu")  # train.model.activation's names
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")
 COORDINATES: Final = ("world", "ego", "ego_speed")  # train.inputs: the paper's world frame, or the heading frame  # how input frames are downscaled (block mean or block min)
@@ -42,6 +43,9 @@ class ModelConfig:
     velocity_mlp: list[int] = field(default_factory=lambda: [128])  # head 1 hidden widths
     depth_head: bool = True  # head 2 (next-frame decoder); false = the noAux ablation
     decoder_channels: list[int] = field(default_factory=lambda: [64, 32, 16])  # one 2x upsampling each
+    # The frame encoder's nonlinearity: relu (as built so far) | leaky_relu (slope 0.01 below zero, so a
+    # unit that stops firing still gets gradient; train.depth_reliance counts the dead ones).
+    frame_activation: str = "relu"
 
 
 @dataclass
@@ -175,6 +179,8 @@ def _validate_data(d: Any) -> None:
 def validate_train_config(cfg: Any) -> None:
     """Check a composed trainer config; raises ConfigError naming the first bad key."""
     _validate_model(cfg.model)
+    _check(cfg.model.frame_activation in FRAME_ACTIVATIONS, "model.frame_activation",
+           f"must be one of {'|'.join(FRAME_ACTIVATIONS)}, got {cfg.model.frame_activation!r}")
     _validate_data(cfg.data)
     _check(cfg.loss.k >= 0, "loss.k", f"must be >= 0, got {cfg.loss.k}")
     _check(cfg.loss.c > 0, "loss.c", f"must be > 0, got {cfg.loss.c}")

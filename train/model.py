@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from typing import Any, Optional
+from typing import Any, Final, Optional
 
 import torch
 import torch.nn.functional as F
@@ -49,6 +49,7 @@ class ModelSpec:
         lstm_hidden, lstm_layers: the recurrent core.
         depth_head: build head 2.
         decoder_channels: channels of head 2 at each of its 2x upsampling stages.
+        frame_activation: the frame encoder's (CNN + MLP) nonlinearity, ``relu`` | ``leaky_relu``.
     """
 
     frames: int
@@ -65,6 +66,7 @@ class ModelSpec:
     velocity_mlp: tuple[int, ...]
     depth_head: bool
     decoder_channels: tuple[int, ...]
+    frame_activation: str
 
     @classmethod
     def from_config(cls, model_cfg: Any, frames: int, in_hw: tuple[int, int]) -> ModelSpec:
@@ -77,6 +79,7 @@ class ModelSpec:
             pos_mlp=tup("pos_mlp"), lstm_hidden=int(model_cfg.lstm_hidden),
             lstm_layers=int(model_cfg.lstm_layers), velocity_mlp=tup("velocity_mlp"),
             depth_head=bool(model_cfg.depth_head), decoder_channels=tup("decoder_channels"),
+            frame_activation=str(model_cfg.frame_activation),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -84,16 +87,29 @@ class ModelSpec:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ModelSpec:
+        values = {"frame_activation": "relu", **values}  # checkpoints from before the setting: ReLU
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
-def mlp(in_dim: int, widths: tuple[int, ...], last_activation: bool = True) -> nn.Sequential:
-    """Linear layers of the given widths with ReLUs between (and after the last if asked)."""
+LEAKY_SLOPE: Final = 0.01  # leaky_relu's slope below zero
+
+
+def activation(name: str = "relu") -> nn.Module:
+    """``relu`` or ``leaky_relu`` (slope :data:`LEAKY_SLOPE` below zero: a unit never stops getting gradient)."""
+    if name == "relu":
+        return nn.ReLU(inplace=True)
+    if name == "leaky_relu":
+        return nn.LeakyReLU(LEAKY_SLOPE, inplace=True)
+    raise ValueError(f"activation {name!r} is not relu|leaky_relu")
+
+
+def mlp(in_dim: int, widths: tuple[int, ...], last_activation: bool = True, kind: str = "relu") -> nn.Sequential:
+    """Linear layers of the given widths with activations ``kind`` between (and after the last if asked)."""
     layers: list[nn.Module] = []
     for i, width in enumerate(widths):
         layers.append(nn.Linear(in_dim, width))
         if last_activation or i < len(widths) - 1:
-            layers.append(nn.ReLU(inplace=True))
+            layers.append(activation(kind))
         in_dim = width
     return nn.Sequential(*layers)
 
@@ -138,11 +154,12 @@ class FrameEncoder(nn.Module):
         layers: list[nn.Module] = []
         channels = 1
         for out, kernel, stride in zip(spec.conv_channels, spec.conv_kernels, spec.conv_strides):
-            layers += [nn.Conv2d(channels, out, kernel, stride=stride, padding=kernel // 2), nn.ReLU(inplace=True)]
+            layers += [nn.Conv2d(channels, out, kernel, stride=stride, padding=kernel // 2),
+                       activation(spec.frame_activation)]
             channels = out
         layers.append(nn.AdaptiveAvgPool2d(spec.pool_grid))
         self.cnn = nn.Sequential(*layers)
-        self.mlp = mlp(channels * spec.pool_grid[0] * spec.pool_grid[1], spec.frame_mlp)
+        self.mlp = mlp(channels * spec.pool_grid[0] * spec.pool_grid[1], spec.frame_mlp, kind=spec.frame_activation)
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         first, rest = self.cnn[0], self.cnn[1:]

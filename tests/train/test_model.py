@@ -124,7 +124,7 @@ def test_shared_frame_training_step_equals_the_plain_one(train_cfg, depth_reduct
 def test_checkpoints_of_the_first_decoder_layout_still_load() -> None:
     spec = ModelSpec(frames=2, in_height_px=12, in_width_px=16, conv_channels=(4,), conv_kernels=(3,), conv_strides=(2,),
                      pool_grid=(2, 2), frame_mlp=(8,), pos_mlp=(4,), lstm_hidden=8, lstm_layers=1, velocity_mlp=(4,),
-                     depth_head=True, decoder_channels=(4, 2))
+                     depth_head=True, decoder_channels=(4, 2), frame_activation="relu")
     model = DeepSocNav(spec)
     old = {k.replace("depth_head.stages.1.", "depth_head.stages.4.").replace("depth_head.stages.0.",
                                                                             "depth_head.stages.1."): v

@@ -1,0 +1,86 @@
+"""train.depth_reliance on tiny trained checkpoints: a blind policy measures blind, a seeing one does not."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from common.errors import ConfigError
+from train.checkpoint import Checkpoint, read_checkpoint
+from train.config import validate_train_config
+from train.depth_reliance import depth_reliance, with_views_of
+from train.trainer import train
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+ONE_STAGE = ("stages.pretrain.enabled=false", "data.val_fraction=0.5")
+
+
+def _trained(train_cfg, *overrides: str) -> Checkpoint:
+    return read_checkpoint(train(train_cfg(*ONE_STAGE, *overrides)).policy_path)
+
+
+def _blinded(ckpt: Checkpoint) -> Checkpoint:
+    """The same checkpoint with the frame embedding's last layer zeroed: its output is 0 for every frame."""
+    zeroed = {k: torch.zeros_like(v) if k.startswith("frame_encoder.mlp.0.") else v for k, v in ckpt.model.items()}
+    return dataclasses.replace(ckpt, model=zeroed)
+
+
+def test_a_blind_policy_measures_blind_and_a_seeing_one_does_not(train_cfg) -> None:
+    ckpt = _trained(train_cfg)
+    seeing = depth_reliance(ckpt)
+    assert seeing.windows > 0 and seeing.windows % 4 == 0  # full batches of data.batch_size=4
+    assert seeing.velocity_change_mps > 0 and seeing.lv_views_swapped != seeing.lv_as_seen
+    assert seeing.frame_units == 16 and seeing.dead_frame_units < 16
+    blind = depth_reliance(_blinded(ckpt))
+    assert blind.velocity_change_mps == 0.0 and blind.dead_frame_units == blind.frame_units == 16
+    assert blind.lv_views_swapped == blind.lv_as_seen == blind.lv_open_view
+    assert blind.windows == seeing.windows and blind.left_out == seeing.left_out
+
+
+def test_swapping_views_keeps_positions_goal_and_targets() -> None:
+    own = {"frames": torch.zeros(3, 2, 2), "index": torch.tensor([[0], [1]]), "next_index": torch.tensor([1, 2]),
+           "pos_goal": torch.ones(2, 1, 4), "velocity": torch.ones(2, 2), "min_p": torch.ones(2)}
+    other = {**own, "frames": torch.ones(4, 2, 2), "index": torch.tensor([[3], [2]]), "next_index": torch.tensor([0, 1]),
+             "pos_goal": torch.zeros(2, 1, 4), "velocity": torch.zeros(2, 2)}
+    mixed = with_views_of(own, other)
+    assert mixed["frames"] is other["frames"] and mixed["index"] is other["index"]
+    assert mixed["pos_goal"] is own["pos_goal"] and mixed["velocity"] is own["velocity"]
+
+
+def test_no_validation_split_is_one_line(train_cfg) -> None:
+    ckpt = read_checkpoint(train(train_cfg("stages.pretrain.enabled=false", "data.val_fraction=0")).policy_path)
+    with pytest.raises(ConfigError, match="data.val_fraction"):
+        depth_reliance(ckpt)
+
+
+def test_leaky_frame_encoder_trains_and_the_command_line_reports_it(train_cfg, tmp_path: Path) -> None:
+    ckpt = _trained(train_cfg, "model.frame_activation=leaky_relu")
+    assert ckpt.model_spec.frame_activation == "leaky_relu"
+    assert any(isinstance(m, torch.nn.LeakyReLU) for m in ckpt.build_model().frame_encoder.modules())
+    path = tmp_path / "run" / "checkpoints" / "policy.pt"
+    out = subprocess.run([sys.executable, "-m", "train.depth_reliance", str(path), "--json", str(tmp_path / "r.json")],
+                         cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "views swapped" in out.stdout and "units never active" in out.stdout
+    assert json.loads((tmp_path / "r.json").read_text())["frame_units"] == 16
+    missing = subprocess.run([sys.executable, "-m", "train.depth_reliance", str(tmp_path / "nope.pt")],
+                             cwd=REPO_ROOT, capture_output=True, text=True, timeout=300)
+    assert missing.returncode == 2 and missing.stderr.count("\n") == 1 and "nope.pt" in missing.stderr
+
+
+def test_an_unknown_frame_activation_is_refused(train_cfg) -> None:
+    with pytest.raises(ConfigError, match="model.frame_activation"):
+        validate_train_config(train_cfg("model.frame_activation=tanh"))
+
+
+def test_old_checkpoints_read_as_relu(train_cfg) -> None:
+    ckpt = _trained(train_cfg)
+    spec = ckpt.model_spec.to_dict()
+    del spec["frame_activation"]
+    assert type(ckpt.model_spec).from_dict(spec).frame_activation == "relu"

@@ -1,0 +1,158 @@
+"""``python -m train.depth_reliance <policy.pt> [--data-root DIR]``: does a trained policy use its depth view?
+
+Imitation on smooth replays can predict the next velocity from the past positions alone (the inertia
+shortcut of issue 13). This measures it on the checkpoint's fine-tuning validation windows (held out
+of training, the windows behind the trainer's ``val`` numbers), computing the velocity loss ``Lv``
+three ways with the same positions, goal and targets:
+
+- ``as seen``: each window with its own depth history;
+- ``views swapped``: each window's depth history replaced by that of the window at the same place
+  of the batch half the validation set away (another pedestrian, or the same one much later);
+- ``open view``: every frame ``p = 1`` (nothing within d_max);
+
+and how far the predicted velocity moves when the views are swapped (mean ``|v_swapped - v|``, in
+the run's velocity frame, m/s) against the mean predicted speed. ``Lv`` barely rising when every
+window sees someone else's view says the velocity comes from the positions and the goal, not from
+what the agent sees. It also counts the frame embedding's dead units: outputs of the frame encoder
+(CNN + MLP, ``frame_mlp[-1]`` wide) that are never positive on any validation frame. Behind a ReLU
+such a unit passes neither signal nor gradient; when all are dead the policy is blind. Full batches
+only (the last partial one is left out and counted).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import torch
+from omegaconf import OmegaConf
+
+from common.errors import ConfigError, FactoryError
+from common.paths import compose_config
+from train.checkpoint import Checkpoint, read_checkpoint
+from train.config import register_configs
+from train.data import WindowStream, make_loader, plan_epoch
+from train.loop import LossParams
+from train.loss import deepsocnav_loss
+from train.model import DeepSocNav
+from train.setup import index_run, loss_params, window_spec
+
+Batch = dict[str, torch.Tensor]
+
+
+@dataclass(frozen=True)
+class Reliance:
+    """Attributes:
+    windows: validation windows measured (full batches); left_out: windows of the last partial batch.
+    lv_as_seen, lv_views_swapped, lv_open_view: mean ``Lv`` per window, the run's units.
+    velocity_change_mps: mean ``|v(views swapped) - v(as seen)|`` of the predictions.
+    predicted_speed_mps: mean ``|v(as seen)|`` of the predictions (the scale of the change).
+    dead_frame_units, frame_units: frame-embedding outputs never positive on the validation frames, of all.
+    """
+
+    windows: int
+    left_out: int
+    lv_as_seen: float
+    lv_views_swapped: float
+    lv_open_view: float
+    velocity_change_mps: float
+    predicted_speed_mps: float
+    dead_frame_units: int
+    frame_units: int
+
+
+def validation_batches(ckpt: Checkpoint, data_root: str | None) -> tuple[list[Batch], int, LossParams]:
+    """The checkpoint's fine-tuning validation windows as the trainer batches them (full batches),
+    the windows of the partial batch left out, and the run's loss settings.
+
+    Raises:
+        ConfigError: the run held no validation trajectories, or fewer windows than one batch.
+    """
+    register_configs()
+    cfg = compose_config("train", [])  # today's schema and defaults under the run's config, so a run from
+    OmegaConf.set_struct(cfg, False)   # before a setting existed reads as that setting's default
+    cfg = OmegaConf.merge(cfg, ckpt.config)
+    if data_root is not None:
+        cfg.data.root = data_root
+    cfg.data.workers = 0
+    run = index_run(cfg)
+    refs = run.stages["finetune"].val
+    if not refs:
+        raise ConfigError("data.val_fraction", "the checkpoint's fine-tuning stage held out no validation trajectories")
+    spec = window_spec(cfg, run)
+    plan = plan_epoch(refs, spec, epoch=0, seed=int(cfg.seed), stride=int(cfg.data.val_stride), shuffle=False,
+                      world_size=1, workers=0, batch_size=int(cfg.data.batch_size), drop_last=False)
+    stream = WindowStream(plan, 0, spec, ckpt.normaliser, 0, int(cfg.seed), 0, drop_last=False)
+    batches = list(make_loader(stream, 0, False, int(cfg.data.prefetch_batches)))
+    full = [b for b in batches if b["velocity"].shape[0] == plan.batch_size]
+    if len(full) < 2:
+        raise ConfigError("data.batch_size", f"{len(full)} full validation batch(es): need 2 to swap views between")
+    left_out = sum(b["velocity"].shape[0] for b in batches) - plan.batch_size * len(full)
+    return full, left_out, loss_params(cfg, run)
+
+
+def _predict(model: DeepSocNav, batch: Batch, params: LossParams) -> tuple[float, torch.Tensor]:
+    """(mean Lv over the batch, (B, 2) predicted velocities)."""
+    out = model(batch["frames"], batch["pos_goal"], batch["index"])
+    terms = deepsocnav_loss(out["velocity"], batch["velocity"], out["next_depth"], batch["frames"][batch["next_index"]],
+                            batch["min_p"], params.k, params.beta, params.c, params.depth_reduction)
+    return float(terms.velocity), out["velocity"]
+
+
+def with_views_of(batch: Batch, other: Batch) -> Batch:
+    """``batch`` with ``other``'s depth frames (window b sees other's window b); same size batches."""
+    return {**batch, "frames": other["frames"], "index": other["index"], "next_index": other["next_index"]}
+
+
+@torch.no_grad()
+def depth_reliance(ckpt: Checkpoint, data_root: str | None = None) -> Reliance:
+    """Measure :class:`Reliance` of ``ckpt`` on its validation windows (module docstring)."""
+    batches, left_out, params = validation_batches(ckpt, data_root)
+    model = ckpt.build_model().eval()
+    n = len(batches)
+    seen = swapped = open_view = change = speed = 0.0
+    alive = torch.zeros(ckpt.model_spec.frame_mlp[-1], dtype=torch.bool)
+    for j, batch in enumerate(batches):
+        alive |= (model.frame_encoder(batch["frames"].unsqueeze(1)) > 0).any(dim=0)
+        lv, v = _predict(model, batch, params)
+        lv_swapped, v_swapped = _predict(model, with_views_of(batch, batches[(j + n // 2) % n]), params)
+        lv_open, _ = _predict(model, {**batch, "frames": torch.ones_like(batch["frames"])}, params)
+        seen, swapped, open_view = seen + lv, swapped + lv_swapped, open_view + lv_open
+        change += float((v_swapped - v).norm(dim=1).mean())
+        speed += float(v.norm(dim=1).mean())
+    return Reliance(windows=n * batches[0]["velocity"].shape[0], left_out=left_out, lv_as_seen=seen / n,
+                    lv_views_swapped=swapped / n, lv_open_view=open_view / n, velocity_change_mps=change / n,
+                    predicted_speed_mps=speed / n, dead_frame_units=int((~alive).sum()), frame_units=len(alive))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m train.depth_reliance", description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint", type=Path, help="a trained checkpoint (<run>/checkpoints/policy.pt, or exported)")
+    parser.add_argument("--data-root", help="where the run's datasets are now (default: the run's data.root)")
+    parser.add_argument("--json", type=Path, help="also write the numbers here")
+    args = parser.parse_args(argv)
+    try:
+        result = depth_reliance(read_checkpoint(args.checkpoint), args.data_root)
+    except FactoryError as exc:
+        sys.stderr.write(f"error: {exc}\n")
+        return 2
+    r = result
+    sys.stdout.write(
+        f"{args.checkpoint}: {r.windows} validation windows ({r.left_out} of a partial batch left out)\n"
+        f"  Lv as seen {r.lv_as_seen:.4f} | views swapped {r.lv_views_swapped:.4f} "
+        f"(x{r.lv_views_swapped / r.lv_as_seen:.2f}) | open view {r.lv_open_view:.4f} "
+        f"(x{r.lv_open_view / r.lv_as_seen:.2f})\n"
+        f"  predictions move {r.velocity_change_mps:.3f} m/s when the views are swapped "
+        f"(mean predicted speed {r.predicted_speed_mps:.3f} m/s)\n"
+        f"  frame embedding: {r.dead_frame_units} of {r.frame_units} units never active\n")
+    if args.json:
+        args.json.write_text(json.dumps({"checkpoint": str(args.checkpoint), **asdict(r)}, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
