@@ -110,14 +110,10 @@ def curve_tables(runs: Sequence[CurveRun], baselines: Path, reference: str, spec
     return [windows, means, difference], intervals
 
 
-def _spread_repeats(windows: Sequence[int]) -> np.ndarray:
-    """x positions: runs with the same windows seen (seeds of one budget) drawn 4% apart, not on top of each other."""
-    seen: dict[int, int] = {}
-    x = []
-    for w in windows:
-        x.append(w * 1.04 ** seen.get(w, 0))
-        seen[w] = seen.get(w, 0) + 1
-    return np.array(x, float)
+def repeat_indices(windows: Sequence[int]) -> list[int]:
+    """For each run, how many earlier runs saw the same windows (0 for a budget's first run, 1 for its next
+    seed, ...): the plot draws a budget's runs 4% apart and alternates their labels."""
+    return [list(windows[:i]).count(w) for i, w in enumerate(windows)]
 
 
 def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict[str, Interval]]) -> None:
@@ -130,7 +126,8 @@ def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict
 
     metrics = METRICS[:5]
     fig, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.6))
-    x = _spread_repeats([r.windows for r in runs])
+    repeats = repeat_indices([r.windows for r in runs])
+    x = np.array([r.windows * 1.04 ** k for r, k in zip(runs, repeats)], float)
     budgets = sorted({r.windows for r in runs})
     colours = dict(zip(BASELINES, ("tab:green", "tab:purple", "tab:gray", "tab:orange")))
     for ax, metric in zip(axes, metrics):
@@ -145,9 +142,8 @@ def curve_figure(path: Path, runs: Sequence[CurveRun], intervals: dict[str, dict
         ax.errorbar(x, est, yerr=[est - low, high - est], fmt="o", color="black", capsize=3, label="DeepSocNav")
         means = [np.mean([e for r, e in zip(runs, est) if r.windows == b]) for b in budgets]
         ax.plot(budgets, means, "-", color="black", lw=1)  # through the mean over seeds of each budget
-        for i, (r, xi, yi) in enumerate(zip(runs, x, est)):
-            repeat = sum(q.windows == r.windows for q in runs[:i])  # seeds of one budget: labels alternate below
-            ax.annotate(r.label, (xi, yi), textcoords="offset points", xytext=(4, 4 - 14 * (repeat % 2)), fontsize=7)
+        for r, xi, yi, k in zip(runs, x, est, repeats):  # seeds of one budget: labels alternate below
+            ax.annotate(r.label, (xi, yi), textcoords="offset points", xytext=(4, 4 - 14 * (k % 2)), fontsize=7)
         ax.set_xscale("log")
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # decade labels only: no overlap
         ax.set_xlabel("training windows seen")

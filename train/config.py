@@ -155,6 +155,8 @@ def _validate_model(m: Any) -> None:
     _check(len(m.pool_grid) == 2 and min(m.pool_grid) >= 1, "model.pool_grid", "must be [rows, cols] >= 1")
     _check(m.lstm_layers >= 1 and m.lstm_hidden >= 1, "model.lstm_layers", "LSTM sizes must be >= 1")
     _check(len(m.decoder_channels) >= 1, "model.decoder_channels", "needs at least one upsampling stage")
+    _check(m.frame_activation in FRAME_ACTIVATIONS, "model.frame_activation",
+           f"must be one of {'|'.join(FRAME_ACTIVATIONS)}, got {m.frame_activation!r}")
 
 
 def _validate_data(d: Any) -> None:
@@ -179,8 +181,6 @@ def _validate_data(d: Any) -> None:
 def validate_train_config(cfg: Any) -> None:
     """Check a composed trainer config; raises ConfigError naming the first bad key."""
     _validate_model(cfg.model)
-    _check(cfg.model.frame_activation in FRAME_ACTIVATIONS, "model.frame_activation",
-           f"must be one of {'|'.join(FRAME_ACTIVATIONS)}, got {cfg.model.frame_activation!r}")
     _validate_data(cfg.data)
     _check(cfg.loss.k >= 0, "loss.k", f"must be >= 0, got {cfg.loss.k}")
     _check(cfg.loss.c > 0, "loss.c", f"must be > 0, got {cfg.loss.c}")

@@ -36,8 +36,7 @@ from common.paths import compose_config
 from train.checkpoint import Checkpoint, read_checkpoint
 from train.config import register_configs
 from train.data import WindowStream, make_loader, plan_epoch
-from train.loop import LossParams
-from train.loss import deepsocnav_loss
+from train.loop import LossParams, forward_with_loss
 from train.model import DeepSocNav
 from train.setup import index_run, loss_params, window_spec
 
@@ -96,10 +95,8 @@ def validation_batches(ckpt: Checkpoint, data_root: str | None) -> tuple[list[Ba
 
 
 def _predict(model: DeepSocNav, batch: Batch, params: LossParams) -> tuple[float, torch.Tensor]:
-    """(mean Lv over the batch, (B, 2) predicted velocities)."""
-    out = model(batch["frames"], batch["pos_goal"], batch["index"])
-    terms = deepsocnav_loss(out["velocity"], batch["velocity"], out["next_depth"], batch["frames"][batch["next_index"]],
-                            batch["min_p"], params.k, params.beta, params.c, params.depth_reduction)
+    """(mean Lv over the batch, (B, 2) predicted velocities), on the CPU as the trainer computes them."""
+    out, terms = forward_with_loss(model, batch, params, torch.device("cpu"), amp=False)
     return float(terms.velocity), out["velocity"]
 
 

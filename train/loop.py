@@ -62,14 +62,20 @@ def autocast_context(device: torch.device, enabled: bool) -> contextlib.Abstract
     return torch.autocast(device_type=device.type, dtype=dtype)
 
 
-def batch_loss(model: nn.Module, batch: dict[str, torch.Tensor], params: LossParams, device: torch.device,
-               amp: bool) -> LossTerms:
-    """Forward one packed batch (:func:`train.windows.pack_batch`) and compute its loss terms."""
+def forward_with_loss(model: nn.Module, batch: dict[str, torch.Tensor], params: LossParams, device: torch.device,
+                      amp: bool) -> tuple[dict[str, Optional[torch.Tensor]], LossTerms]:
+    """Forward one packed batch (:func:`train.windows.pack_batch`): the model's outputs and the loss terms."""
     b = {k: batch[k].to(device, non_blocking=True) for k in BATCH_KEYS}
     with autocast_context(device, amp):
         out = model(b["frames"], b["pos_goal"], b["index"])
-    return deepsocnav_loss(out["velocity"], b["velocity"], out["next_depth"], b["frames"][b["next_index"]],
-                           b["min_p"], params.k, params.beta, params.c, params.depth_reduction)
+    return out, deepsocnav_loss(out["velocity"], b["velocity"], out["next_depth"], b["frames"][b["next_index"]],
+                                b["min_p"], params.k, params.beta, params.c, params.depth_reduction)
+
+
+def batch_loss(model: nn.Module, batch: dict[str, torch.Tensor], params: LossParams, device: torch.device,
+               amp: bool) -> LossTerms:
+    """The loss terms of one packed batch (:func:`forward_with_loss`)."""
+    return forward_with_loss(model, batch, params, device, amp)[1]
 
 
 def train_epoch(
