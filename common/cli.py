@@ -49,6 +49,9 @@ def interruptible(main: Callable[[], T], hint: str = RESUME_HINT) -> T:
     try:
         return main()
     except KeyboardInterrupt:
+        # Objects the interrupt cut off half-built (a DataLoader iterator stopped inside its __init__)
+        # fail in __del__ as the interpreter exits; that is teardown of an interrupted run, not news.
+        sys.unraisablehook = lambda _: None
         sys.stderr.write(f"\n{hint}\n")
         sys.stderr.flush()
         sys.exit(EXIT_INTERRUPTED)
