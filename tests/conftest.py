@@ -10,8 +10,18 @@ from pathlib import Path
 import pytest
 from omegaconf import DictConfig
 
-from common.paths import compose_config, resolve_data_root
+from common.paths import CACHE_DIR_ENV, compose_config, resolve_data_root
 from factory.config import register_configs
+
+
+@pytest.fixture(scope="session", autouse=True)
+def isolated_cache_dir(tmp_path_factory: pytest.TempPathFactory):
+    """Every test (and every process it starts) writes generated URDFs and the trainer's frame cache to a
+    fresh session directory, never to the checkout's ``.cache/``."""
+    patch = pytest.MonkeyPatch()
+    patch.setenv(CACHE_DIR_ENV, str(tmp_path_factory.mktemp("socnav-cache")))
+    yield
+    patch.undo()
 
 
 @pytest.fixture(scope="session")

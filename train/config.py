@@ -20,6 +20,7 @@ from omegaconf import MISSING
 from common.errors import ConfigError
 
 FRAME_ACTIVATIONS: Final = ("relu", "leaky_relu")  # train.model.activation's names
+POS_GOAL_HISTORIES: Final = ("all", "last")  # train.model.ModelSpec.pos_goal_history
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")
 COORDINATES: Final = ("world", "ego", "ego_speed")  # train.inputs: the paper's world frame, or the heading frame  # how input frames are downscaled (block mean or block min)
@@ -46,6 +47,9 @@ class ModelConfig:
     # The frame encoder's nonlinearity: relu (as built so far) | leaky_relu (slope 0.01 below zero, so a
     # unit that stops firing still gets gradient; train.depth_reliance counts the dead ones).
     frame_activation: str = "relu"
+    # Which steps' position/goal features the LSTM gets: all (the paper) | last (earlier steps zeroed, so
+    # the agent's past motion is in its views only: experiment=egoPosLast).
+    pos_goal_history: str = "all"
 
 
 @dataclass
@@ -68,6 +72,7 @@ class DataConfig:
     val_stride: int = 1
     val_fraction: float = 0.1  # of train-split trajectories held out for validation (paper: 1/10)
     prefetch_batches: int = 4  # per worker
+    frame_cache: bool = True  # keep decoded model-size depth on disk for later epochs/runs (train.frame_cache)
 
 
 @dataclass
@@ -157,6 +162,8 @@ def _validate_model(m: Any) -> None:
     _check(len(m.decoder_channels) >= 1, "model.decoder_channels", "needs at least one upsampling stage")
     _check(m.frame_activation in FRAME_ACTIVATIONS, "model.frame_activation",
            f"must be one of {'|'.join(FRAME_ACTIVATIONS)}, got {m.frame_activation!r}")
+    _check(m.pos_goal_history in POS_GOAL_HISTORIES, "model.pos_goal_history",
+           f"must be one of {'|'.join(POS_GOAL_HISTORIES)}, got {m.pos_goal_history!r}")
 
 
 def _validate_data(d: Any) -> None:

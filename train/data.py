@@ -15,10 +15,12 @@ from the plan, so DDP ranks never wait for one another at the end of an epoch.
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing
 import multiprocessing.context
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Optional
 
 import cv2
 import numpy as np
@@ -27,11 +29,22 @@ import webdataset as wds
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 from webdataset.tariterators import group_by_keys, tar_file_expander
 
+from common.errors import InputFileError
 from common.storage import is_remote, open_binary
-from factory.dataset.samples import decode_sample
+from factory.dataset.samples import META_EXT, SampleMeta, decode_sample
+from train.frame_cache import FrameCache
 from train.index import TrajectoryRef, unit_hash
 from train.inputs import PositionNormaliser
-from train.windows import Batch, batches, ordered_windows, pooled_windows, trajectory_arrays, window_ends
+from train.windows import (
+    Batch,
+    TrajectoryArrays,
+    arrays_from_input_depth,
+    batches,
+    input_depth,
+    ordered_windows,
+    pooled_windows,
+    window_ends,
+)
 
 
 @dataclass(frozen=True)
@@ -148,35 +161,60 @@ class WindowStream(IterableDataset):
         epoch: epoch number.
         run_length: consecutive windows of one pedestrian drawn together (shuffled streams only).
         drop_last: drop each worker's last partial batch (training).
+        cache: read and fill this frame cache (:mod:`train.frame_cache`); None decodes every time.
     """
 
     def __init__(
         self, plan: EpochPlan, rank: int, spec: WindowSpec, normaliser: PositionNormaliser,
         shuffle_pool: int, seed: int, epoch: int, run_length: int = 1, drop_last: bool = True,
+        cache: Optional[FrameCache] = None,
     ) -> None:
         super().__init__()
         self.plan, self.rank, self.spec, self.normaliser = plan, rank, spec, normaliser
         self.shuffle_pool, self.seed, self.epoch = shuffle_pool, seed, epoch
-        self.run_length, self.drop_last = run_length, drop_last
+        self.run_length, self.drop_last, self.cache = run_length, drop_last, cache
 
     def chunk(self, worker: int) -> tuple[Planned, ...]:
         return self.plan.chunks[self.rank][worker]
 
-    def _trajectories(self, chunk: tuple[Planned, ...]) -> Iterator[tuple]:
-        """Decode this chunk's trajectories from its shards, in chunk order."""
-        wanted = {p.ref.key: p for p in chunk}
-        urls = list(dict.fromkeys(p.ref.url for p in chunk))
-        remote = any(is_remote(url) for url in urls)
+    def _arrays(self, meta: SampleMeta, p: np.ndarray) -> TrajectoryArrays:
+        s = self.spec
+        return arrays_from_input_depth(meta, p, self.normaliser, s.coordinates, s.target_steps)
+
+    def _decoded(self, url: str, keys: dict[str, str]) -> Iterator[tuple[str, SampleMeta, np.ndarray]]:
+        """``(key, meta, p)`` of the samples ``keys`` (key -> shard sha256) of one shard, in stored order;
+        each is written to the frame cache (when there is one) as it is decoded."""
         pipeline = wds.DataPipeline(
-            wds.SimpleShardList(urls),
-            *((_fsspec_streams, tar_file_expander, group_by_keys) if remote else (wds.tarfile_to_samples(),)),
-            wds.select(lambda s: s["__key__"] in wanted),
+            wds.SimpleShardList([url]),
+            *((_fsspec_streams, tar_file_expander, group_by_keys) if is_remote(url) else (wds.tarfile_to_samples(),)),
+            wds.select(lambda s: s["__key__"] in keys),
         )
         for sample in pipeline:
             traj = decode_sample(sample)  # either sample schema (its members, keyed by extension)
-            arrays = trajectory_arrays(traj, self.normaliser, self.spec.input_hw, self.spec.pool, self.spec.coordinates,
-                                       self.spec.target_steps)
-            yield arrays, wanted[sample["__key__"]].ends
+            p = input_depth(traj.depth_mm, float(traj.meta.max_range_m), self.spec.input_hw, self.spec.pool)
+            if self.cache is not None:
+                self.cache.store(keys[sample["__key__"]], sample["__key__"], p, sample[META_EXT])
+            yield sample["__key__"], traj.meta, p
+
+    def _trajectories(self, chunk: tuple[Planned, ...]) -> Iterator[tuple[TrajectoryArrays, np.ndarray]]:
+        """This chunk's trajectories and their window ends, in chunk order (shard by shard, stored order
+        within a shard): read from the frame cache where it has them, decoded from the shards otherwise."""
+        for url, group in itertools.groupby(chunk, key=lambda p: p.ref.url):
+            planned = list(group)
+            cache = self.cache
+            missing = {p.ref.key: p.ref.shard_sha256 for p in planned
+                       if cache is None or not cache.has(p.ref.shard_sha256, p.ref.key)}
+            decoded = self._decoded(url, missing) if missing else iter(())
+            for item in planned:
+                key = item.ref.key
+                if key in missing:
+                    got, meta, p = next(decoded, (None, None, None))
+                    if got != key:
+                        raise InputFileError(url, f"sample {key} not found in stored order (got {got}); the shard "
+                                                  "changed after it was indexed")
+                else:
+                    p, meta = cache.load(item.ref.shard_sha256, key)
+                yield self._arrays(meta, p), item.ends
 
     def __iter__(self) -> Iterator[Batch]:
         info = get_worker_info()

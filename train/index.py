@@ -42,6 +42,7 @@ class TrajectoryRef:
         width_px, height_px: native frame size.
         max_range_m: d_max of its depth frames.
         box_m: (x_min, x_max, y_min, y_max) of its positions and goal, metres.
+        shard_sha256: the shard's sha256 from its dataset's manifest ("" if unknown); keys the frame cache.
     """
 
     key: str
@@ -51,6 +52,7 @@ class TrajectoryRef:
     height_px: int
     max_range_m: float
     box_m: tuple[float, float, float, float]
+    shard_sha256: str = ""
 
 
 @dataclass(frozen=True)
@@ -133,7 +135,7 @@ def fraction_of(refs: Sequence[TrajectoryRef], fraction: float, budget: bool) ->
     return _lowest_subset_hashes(refs, round(fraction * len(refs)))
 
 
-def _meta_ref(key: str, parsed: dict[str, Any], url: str) -> TrajectoryRef:
+def _meta_ref(key: str, parsed: dict[str, Any], url: str, shard_sha256: str) -> TrajectoryRef:
     where = f"{key}.{META_EXT}"
     try:
         meta = SampleMeta.from_dict(parsed)
@@ -143,6 +145,7 @@ def _meta_ref(key: str, parsed: dict[str, Any], url: str) -> TrajectoryRef:
             key=key, url=url,
             n_frames=int(meta.n_frames), width_px=int(meta.width_px), height_px=int(meta.height_px),
             max_range_m=float(meta.max_range_m), box_m=(min(xs), max(xs), min(ys), max(ys)),
+            shard_sha256=shard_sha256,
         )
     except (KeyError, TypeError, IndexError, ValueError) as exc:
         raise InputFileError(url, f"{where}: meta.json lacks a usable field ({exc!r})") from None
@@ -159,8 +162,9 @@ def _open_tar(url: str, stack: ExitStack) -> tarfile.TarFile:
     return stack.enter_context(tarfile.open(fileobj=handle, mode="r:"))
 
 
-def scan_shard(url: str) -> list[TrajectoryRef]:
-    """Read every ``meta.json`` of a shard (local path or URL), in stored order (depth payloads are seeked over)."""
+def scan_shard(url: str, shard_sha256: str = "") -> list[TrajectoryRef]:
+    """Read every ``meta.json`` of a shard (local path or URL), in stored order (depth payloads are seeked over);
+    ``shard_sha256`` (its manifest entry's) is recorded in each ref."""
     refs = []
     try:
         with ExitStack() as stack:
@@ -170,7 +174,7 @@ def scan_shard(url: str) -> list[TrajectoryRef]:
                 if not member.isfile() or ext != META_EXT:
                     continue
                 meta = json.loads(tar.extractfile(member).read().decode("utf-8"))
-                refs.append(_meta_ref(key, meta, url))
+                refs.append(_meta_ref(key, meta, url, shard_sha256))
     except (OSError, tarfile.TarError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputFileError(url, f"cannot read shard ({exc})") from None
     return refs
@@ -198,7 +202,7 @@ def scan_datasets(
         read = [e for e in select_shards(manifest, split=TRAIN_SPLIT, source=source)
                 if scenes is None or e["scene"] in scenes]
         for entry in read:
-            refs.extend(scan_shard(str(join(root, entry["name"]))))
+            refs.extend(scan_shard(str(join(root, entry["name"])), str(entry.get("sha256") or "")))
         infos.append(_dataset_info(root, manifest, read))
     return refs, tuple(infos)
 

@@ -35,7 +35,8 @@ RUN_FILES: Final = (CONFIG_NAME, RESULTS_NAME, *LOG_FILES)  # what a training ru
 RUN_DIRS: Final = (CHECKPOINT_DIR, "tb")
 EXECUTION_KEYS: Final = (
     "resume", "overwrite", "stop_after_epochs", "device", "amp", "threads", "progress", "out_dir", "log_every",
-    "data.root", "data.workers", "data.prefetch_batches", "stages.pretrain.datasets", "stages.finetune.datasets",
+    "data.root", "data.workers", "data.prefetch_batches", "data.frame_cache", "stages.pretrain.datasets",
+    "stages.finetune.datasets",
 )
 
 

@@ -54,6 +54,7 @@ from train.distributed import (
     set_threads,
     shutdown_distributed,
 )
+from train.frame_cache import open_frame_cache
 from train.index import TrajectoryRef
 from train.loop import Totals, train_epoch, validate
 from train.metrics_log import MetricsLog
@@ -156,6 +157,9 @@ class Trainer:
         self.amp = cfg.amp == "on" or (cfg.amp == "auto" and device.type == "cuda")
         self.params = loss_params(cfg, self.run_data)
         self.window_spec = window_spec(cfg, self.run_data)
+        self.frame_cache = open_frame_cache(
+            bool(cfg.data.frame_cache), [r for data in self.run_data.stages.values() for r in (*data.train, *data.val)],
+            self.run_data.input_hw, str(cfg.data.pool))
         self.progress = dict(self.resumed.progress) if self.resumed else {
             "stage": STAGES[0], "epoch": 0, "stage_done": False, "completed_stages": [], "global_step": 0,
             "windows_seen": 0, "best_val": None, "best_epoch": -1}
@@ -250,7 +254,7 @@ class Trainer:
         if plan.steps == 0:
             log.warning("%s epoch %d: fewer windows than one batch per loader worker; nothing to train on", name, epoch)
         stream = WindowStream(plan, info.rank, self.window_spec, self.normaliser, d.shuffle_pool, self.cfg.seed, epoch,
-                              run_length=d.run_length, drop_last=True)
+                              run_length=d.run_length, drop_last=True, cache=self.frame_cache)
         loader = make_loader(stream, d.workers, self.device.type == "cuda", d.prefetch_batches)
         windows_per_step = d.batch_size * info.world_size
 
@@ -275,7 +279,8 @@ class Trainer:
         d, info = self.cfg.data, self.info
         plan = plan_epoch(val_refs, self.window_spec, epoch=0, seed=self.cfg.seed, stride=d.val_stride, shuffle=False,
                           world_size=info.world_size, workers=d.workers, batch_size=d.batch_size, drop_last=False)
-        stream = WindowStream(plan, info.rank, self.window_spec, self.normaliser, 0, self.cfg.seed, 0, drop_last=False)
+        stream = WindowStream(plan, info.rank, self.window_spec, self.normaliser, 0, self.cfg.seed, 0, drop_last=False,
+                              cache=self.frame_cache)
         loader = make_loader(stream, d.workers, self.device.type == "cuda", d.prefetch_batches)
         local = validate(self.model, loader, self.params, self.device, self.amp)
         return Totals.from_list(all_reduce_sum(local.as_list(), info, self.device))

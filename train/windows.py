@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from factory.dataset.samples import Trajectory
+from factory.dataset.samples import SampleMeta, Trajectory
 from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth, step_features, velocity_targets
 
 Window = dict[str, Any]
@@ -74,9 +74,21 @@ def trajectory_arrays(
     target_steps: int,
 ) -> TrajectoryArrays:
     """Decode-side preparation: normalise depth and downscale it; coordinate features and targets."""
-    meta = traj.meta
+    p = input_depth(traj.depth_mm, float(traj.meta.max_range_m), input_hw, pool)
+    return arrays_from_input_depth(traj.meta, p, normaliser, coordinates, target_steps)
+
+
+def input_depth(depth_mm: np.ndarray, max_range_m: float, input_hw: tuple[int, int], pool: str) -> np.ndarray:
+    """(N, H, W) uint16 millimetres -> (N, h, w) float32 ``p`` at the model input size (what
+    :mod:`train.frame_cache` stores)."""
+    return np.ascontiguousarray(downscale_depth(depth_mm_to_p(depth_mm, max_range_m), input_hw, pool))
+
+
+def arrays_from_input_depth(
+    meta: SampleMeta, p: np.ndarray, normaliser: PositionNormaliser, coordinates: str, target_steps: int,
+) -> TrajectoryArrays:
+    """A trajectory's arrays from its metadata and its model-resolution depth ``p`` (N, h, w) float32."""
     d_max = float(meta.max_range_m)
-    p = downscale_depth(depth_mm_to_p(traj.depth_mm, d_max), input_hw, pool)
     xy = np.stack([meta.x_m, meta.y_m], axis=-1)
     velocity = np.stack([meta.vx_mps, meta.vy_mps], axis=-1)
     heading = np.asarray(meta.heading_rad, dtype=np.float64)
@@ -84,8 +96,8 @@ def trajectory_arrays(
     targets = velocity_targets(coordinates, velocity, heading, target_steps)
     min_p = np.minimum(meta.min_depth_m / d_max, 1.0).astype(np.float32)
     return TrajectoryArrays(
-        key=traj.key, p=np.ascontiguousarray(p), features=features, targets_mps=targets.astype(np.float32),
-        min_p=min_p, frame=meta.frame.astype(np.int64),
+        key=meta.key, p=p, features=features,
+        targets_mps=targets.astype(np.float32), min_p=min_p, frame=meta.frame.astype(np.int64),
     )
 
 
