@@ -50,6 +50,8 @@ class ModelSpec:
         depth_head: build head 2.
         decoder_channels: channels of head 2 at each of its 2x upsampling stages.
         frame_activation: the frame encoder's (CNN + MLP) nonlinearity, ``relu`` | ``leaky_relu``.
+        pos_goal_history: ``all`` steps' position/goal features enter the LSTM (the paper), or only the
+            ``last`` step's (earlier steps zeroed): past motion can then be read from the views alone.
     """
 
     frames: int
@@ -67,6 +69,7 @@ class ModelSpec:
     depth_head: bool
     decoder_channels: tuple[int, ...]
     frame_activation: str
+    pos_goal_history: str
 
     @classmethod
     def from_config(cls, model_cfg: Any, frames: int, in_hw: tuple[int, int]) -> ModelSpec:
@@ -79,7 +82,7 @@ class ModelSpec:
             pos_mlp=tup("pos_mlp"), lstm_hidden=int(model_cfg.lstm_hidden),
             lstm_layers=int(model_cfg.lstm_layers), velocity_mlp=tup("velocity_mlp"),
             depth_head=bool(model_cfg.depth_head), decoder_channels=tup("decoder_channels"),
-            frame_activation=str(model_cfg.frame_activation),
+            frame_activation=str(model_cfg.frame_activation), pos_goal_history=str(model_cfg.pos_goal_history),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -87,7 +90,7 @@ class ModelSpec:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ModelSpec:
-        values = {"frame_activation": "relu", **values}  # checkpoints from before the setting: ReLU
+        values = {"frame_activation": "relu", "pos_goal_history": "all", **values}  # checkpoints from before them
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
@@ -271,7 +274,8 @@ class DeepSocNav(nn.Module):
         Args:
             frames: (B, T', H, W) normalised depth ``p`` of each window, oldest first (T' may differ
                 from T); or, with ``index``, (U, H, W) distinct frames shared by the windows.
-            pos_goal: (B, T', 4) normalised (x, y, Gx, Gy) per step.
+            pos_goal: (B, T', 4) normalised (x, y, Gx, Gy) per step (with ``pos_goal_history=last`` all but the
+                last step are replaced by zeros).
             index: None, or (B, T') int64: step ``s`` of window ``b`` is ``frames[index[b, s]]``.
 
         Returns:
@@ -279,6 +283,8 @@ class DeepSocNav(nn.Module):
         """
         b, t = pos_goal.shape[:2]
         h, w = frames.shape[-2:]
+        if self.spec.pos_goal_history == "last" and t > 1:
+            pos_goal = torch.cat([torch.zeros_like(pos_goal[:, :-1]), pos_goal[:, -1:]], dim=1)
         embedded = self.frame_encoder(frames.reshape(-1, 1, h, w))
         per_step = embedded.view(b, t, -1) if index is None else embedded[index]
         steps = torch.cat([per_step, self.pos_encoder(pos_goal)], dim=-1)

@@ -28,6 +28,7 @@ def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames:
         frames=frames, in_height_px=height_px // 2, in_width_px=width_px // 2, conv_channels=(4, 8),
         conv_kernels=(3, 3), conv_strides=(2, 2), pool_grid=(2, 2), frame_mlp=(16,), pos_mlp=(8, 8),
         lstm_hidden=16, lstm_layers=1, velocity_mlp=(8,), depth_head=False, decoder_channels=(4,), frame_activation="relu",
+        pos_goal_history="all",
     )
     inputs = PolicyInputs(frames=frames, input_height_px=spec.in_height_px, input_width_px=spec.in_width_px,
                           native_height_px=height_px, native_width_px=width_px, max_range_m=7.0, pool="mean",

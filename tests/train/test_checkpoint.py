@@ -25,7 +25,8 @@ from train.policy import DeepSocNavPolicy, predict_velocity
 
 SPEC = ModelSpec(frames=3, in_height_px=12, in_width_px=16, conv_channels=(4, 8), conv_kernels=(3, 3),
                  conv_strides=(2, 2), pool_grid=(2, 2), frame_mlp=(16,), pos_mlp=(8,), lstm_hidden=16, lstm_layers=2,
-                 velocity_mlp=(16,), depth_head=True, decoder_channels=(8, 4), frame_activation="relu")
+                 velocity_mlp=(16,), depth_head=True, decoder_channels=(8, 4), frame_activation="relu",
+                 pos_goal_history="all")
 NORMALISER = PositionNormaliser(-3.0, 5.0, -10.0, 4.0)
 
 

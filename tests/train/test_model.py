@@ -124,7 +124,7 @@ def test_shared_frame_training_step_equals_the_plain_one(train_cfg, depth_reduct
 def test_checkpoints_of_the_first_decoder_layout_still_load() -> None:
     spec = ModelSpec(frames=2, in_height_px=12, in_width_px=16, conv_channels=(4,), conv_kernels=(3,), conv_strides=(2,),
                      pool_grid=(2, 2), frame_mlp=(8,), pos_mlp=(4,), lstm_hidden=8, lstm_layers=1, velocity_mlp=(4,),
-                     depth_head=True, decoder_channels=(4, 2), frame_activation="relu")
+                     depth_head=True, decoder_channels=(4, 2), frame_activation="relu", pos_goal_history="all")
     model = DeepSocNav(spec)
     old = {k.replace("depth_head.stages.1.", "depth_head.stages.4.").replace("depth_head.stages.0.",
                                                                             "depth_head.stages.1."): v
@@ -134,6 +134,23 @@ def test_checkpoints_of_the_first_decoder_layout_still_load() -> None:
     restored.load_state_dict(old)
     for a, b in zip(model.state_dict().values(), restored.state_dict().values()):
         assert torch.equal(a, b)
+
+
+@pytest.mark.parametrize("history", ["all", "last"])
+def test_pos_goal_history_last_hides_every_earlier_step(history: str) -> None:
+    spec = ModelSpec(frames=4, in_height_px=12, in_width_px=16, conv_channels=(4,), conv_kernels=(3,), conv_strides=(2,),
+                     pool_grid=(2, 2), frame_mlp=(8,), pos_mlp=(4,), lstm_hidden=8, lstm_layers=1, velocity_mlp=(4,),
+                     depth_head=False, decoder_channels=(4,), frame_activation="relu", pos_goal_history=history)
+    torch.manual_seed(0)
+    model = DeepSocNav(spec).eval()
+    frames, pos_goal = torch.rand(3, 4, 12, 16), torch.rand(3, 4, 4)
+    earlier, last = pos_goal.clone(), pos_goal.clone()
+    earlier[:, :-1] += 1.0
+    last[:, -1] += 1.0
+    with torch.no_grad():
+        out = {name: model(frames, x)["velocity"] for name, x in (("same", pos_goal), ("earlier", earlier), ("last", last))}
+    assert not torch.allclose(out["same"], out["last"])
+    assert torch.equal(out["same"], out["earlier"]) == (history == "last")
 
 
 def test_the_paper_preset_composes_and_takes_an_optimiser_step_on_cpu() -> None:

@@ -13,6 +13,7 @@ import torch
 
 from common.errors import ConfigError
 from train.checkpoint import read_checkpoint
+from train.config import validate_train_config
 from train.index import scan_datasets
 from train.inputs import PositionNormaliser
 from train.trainer import train
@@ -140,3 +141,15 @@ def test_the_third_variant_trains_reactive_in_the_heading_frame(train_cfg) -> No
     report = train(train_cfg("experiment=egoT1", "stages.pretrain.enabled=false"))
     ckpt = read_checkpoint(report.policy_path)
     assert ckpt.inputs.coordinates == "ego" and ckpt.model_spec.frames == 1
+
+
+def test_the_fourth_variant_sees_its_goal_at_the_last_step_only(train_cfg) -> None:
+    report = train(train_cfg("experiment=egoPosLast", "stages.pretrain.enabled=false"))
+    ckpt = read_checkpoint(report.policy_path)
+    assert ckpt.inputs.coordinates == "ego" and ckpt.model_spec.pos_goal_history == "last"
+    assert ckpt.model_spec.frames == 10
+
+
+def test_an_unknown_pos_goal_history_is_refused(train_cfg) -> None:
+    with pytest.raises(ConfigError, match="model.pos_goal_history"):
+        validate_train_config(train_cfg("model.pos_goal_history=first"))
