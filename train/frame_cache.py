@@ -124,6 +124,15 @@ def open_frame_cache(enabled: bool, refs: Sequence, input_hw: tuple[int, int], p
                     "(data.frame_cache=false silences this)", len(missing), need / 1e9, input_hw[1], input_hw[0],
                     cache.root, free / 1e9)
         return None
+    try:
+        cache.root.mkdir(parents=True, exist_ok=True)
+        probe_file = cache.root / f".write-test.{os.getpid()}"
+        probe_file.write_bytes(b"")
+        probe_file.unlink()
+    except OSError as exc:
+        log.warning("frame cache off: cannot write to %s (%s); set SOCNAV_CACHE_DIR, or data.frame_cache=false "
+                    "to silence this", cache.root, exc)
+        return None
     unhashed = len(refs) - len(hashed)
     log.info("frame cache %s: %d of %d trajectories cached, %.2f GB when complete%s", cache.root,
              len(hashed) - len(missing), len(hashed), total / 1e9,

@@ -95,6 +95,11 @@ def test_a_cache_that_would_not_fit_is_turned_off_and_says_so(dataset: Path, tmp
         assert open_frame_cache(False, refs, INPUT_HW, "mean", tmp_path / "cache") is None
         cache = open_frame_cache(True, refs, INPUT_HW, "mean", tmp_path / "cache")
     assert cache is not None and "0 of 7 trajectories cached" in caplog.text
+    not_a_dir = tmp_path / "a-file"  # unwritable even for root: the cache dir would have to live inside a file
+    not_a_dir.write_text("")
+    with caplog.at_level(logging.INFO, logger="train.frame_cache"):
+        assert open_frame_cache(True, refs, INPUT_HW, "mean", not_a_dir) is None
+    assert "cannot write to" in caplog.text
 
 
 def _losses(out_dir: Path) -> list[tuple[str, str, str]]:
