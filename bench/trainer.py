@@ -116,7 +116,7 @@ def compare(baseline_rev: str, data_root: Path, trajectories: int, rounds: int,
                 for layout in layouts:
                     cache = {CACHE_DIR_ENV: str(Path(tmp) / f"cache-{layout}-{k}")}  # empty for COLD, filled for WARM
                     for side, code in ((BASELINE, baseline_dir), (COLD, REPO_ROOT), (WARM, REPO_ROOT)):
-                        out = Path(tmp) / f"{side.replace(' ', '-')}-{layout}-{k}"
+                        out = Path(tmp) / f"{SIDES.index(side)}-{layout}-{k}"
                         runs.append(run_trainer(side, layout, code, _overrides(data_root, trajectories, out), out,
                                                 cache))
                         log.info("%s", runs[-1])
