@@ -1,11 +1,13 @@
 """Throughput of the trainer's two halves, measured apart: the loader alone and the model alone.
 
-    python -m train.bench [--what loader|model|both] [--seconds S] [hydra overrides of conf/train.yaml]
+    python -m train.bench [--what loader|model|both|cache] [--seconds S] [hydra overrides of conf/train.yaml]
     python -m train.bench data.root=/tmp 'stages.finetune.datasets=[hotel_full]'            # preset=cpu, 80x60
     python -m train.bench data.root=/tmp 'stages.finetune.datasets=[hotel_full]' preset=paper data.workers=2
 
 *Loader*: windows/s delivered by the real DataLoader (shards -> decode -> downscale -> windows
 -> batches) for the fine-tuning stage's train split, nothing else running in the process.
+*Cache*: loader windows per CPU-second over one epoch, in-process, without the frame cache
+(``train.frame_cache``), filling an empty one, and reading the filled one.
 *Model*: training windows/s of the trainer's step (forward + backward + clipping + Adam) on real
 packed batches of the configured input size, T, batch size and run length, with the trainer's
 thread setting (batches read beforehand: no loading timed). The trainer end to end, against an
@@ -34,6 +36,7 @@ from common.paths import compose_config  # noqa: E402
 from train.config import register_configs, validate_train_config  # noqa: E402
 from train.data import WindowStream, make_loader, plan_epoch  # noqa: E402
 from train.distributed import DistInfo, set_threads  # noqa: E402
+from train.frame_cache import FrameCache  # noqa: E402
 from train.loop import batch_loss  # noqa: E402
 from train.model import DeepSocNav  # noqa: E402
 from train.setup import index_run, loss_params, model_spec, normaliser_for, window_spec  # noqa: E402
@@ -69,6 +72,29 @@ def loader_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
     elapsed = time.perf_counter() - start
     return {"loader_windows_per_s": windows / elapsed, "first_batch_s": start - start_first, "windows": windows,
             "input_hw": run.input_hw, "workers": cfg.data.workers, "train_stride": cfg.data.train_stride}
+
+
+def cache_rates(cfg: DictConfig) -> dict[str, Any]:
+    """Loader windows per CPU-second over one whole epoch of the fine-tuning train split, in this process
+    (no workers), without the frame cache, filling an empty one (in a temporary dir), and reading it."""
+    run = index_run(cfg)
+    data = run.stages["finetune"]
+    spec = window_spec(cfg, run)
+    plan = plan_epoch(data.train, spec, epoch=0, seed=cfg.seed, stride=cfg.data.train_stride, shuffle=True,
+                      world_size=1, workers=0, batch_size=cfg.data.batch_size, drop_last=True)
+    results: dict[str, Any] = {"input_hw": run.input_hw, "trajectories": len(data.train)}
+    with tempfile.TemporaryDirectory(prefix="bench-frame-cache-") as tmp:
+        cache = FrameCache.for_input(run.input_hw, spec.pool, Path(tmp))
+        for name, used in (("no_cache", None), ("cold_cache", cache), ("warm_cache", cache)):
+            stream = WindowStream(plan, 0, spec, normaliser_for(run, None), cfg.data.shuffle_pool, cfg.seed, 0,
+                                  run_length=cfg.data.run_length, cache=used)
+            start, windows = time.process_time(), 0
+            for batch in stream:
+                windows += len(batch["velocity"])
+            results[f"{name}_windows_per_cpu_s"] = windows / (time.process_time() - start)
+        results["windows"] = windows
+        results["cache_bytes"] = sum(f.stat().st_size for f in cache.root.rglob("*.npz"))
+    return results
 
 
 def model_rate(cfg: DictConfig, seconds: float) -> dict[str, Any]:
@@ -140,7 +166,7 @@ def bench_suite_rows(quick: bool) -> list[tuple[str, float, str]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--what", choices=("loader", "model", "both"), default="both")
+    parser.add_argument("--what", choices=("loader", "model", "both", "cache"), default="both")
     parser.add_argument("--seconds", type=float, default=30.0)
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
@@ -152,6 +178,8 @@ def main() -> None:
         results.update(loader_rate(cfg, args.seconds))
     if args.what in ("model", "both"):
         results.update(model_rate(cfg, args.seconds))
+    if args.what == "cache":
+        results.update(cache_rates(cfg))
     if "loader_windows_per_s" in results and "model_windows_per_s" in results:
         results["loader_over_model"] = results["loader_windows_per_s"] / results["model_windows_per_s"]
     for key, value in results.items():
