@@ -204,17 +204,21 @@ class WindowStream(IterableDataset):
             cache = self.cache
             missing = {p.ref.key: p.ref.shard_sha256 for p in planned
                        if cache is None or not cache.has(p.ref.shard_sha256, p.ref.key)}
-            decoded = self._decoded(url, missing) if missing else iter(())
-            for item in planned:
-                key = item.ref.key
-                if key in missing:
-                    got, meta, p = next(decoded, (None, None, None))
-                    if got != key:
-                        raise InputFileError(url, f"sample {key} not found in stored order (got {got}); the shard "
-                                                  "changed after it was indexed")
-                else:
-                    p, meta = cache.load(item.ref.shard_sha256, key)
-                yield self._arrays(meta, p), item.ends
+            decoded = self._decoded(url, missing) if missing else None
+            try:
+                for item in planned:
+                    key = item.ref.key
+                    if key in missing:
+                        got, meta, p = next(decoded, (None, None, None))
+                        if got != key:
+                            where = "absent from the shard" if got is None else f"found {got} in its place"
+                            raise InputFileError(url, f"sample {key}: {where}; the shard changed after it was indexed")
+                    else:
+                        p, meta = cache.load(item.ref.shard_sha256, key, item.ref.n_frames)
+                    yield self._arrays(meta, p), item.ends
+            finally:
+                if decoded is not None:
+                    decoded.close()  # the shard's file now, not when the generator is collected
 
     def __iter__(self) -> Iterator[Batch]:
         info = get_worker_info()

@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import os
 import shutil
+import uuid
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -37,6 +38,7 @@ from factory.dataset.samples import SampleMeta
 log = logging.getLogger(__name__)
 CACHE_VERSION: Final = "v1"  # bump when depth_mm_to_p / downscale_depth change what a frame becomes
 FREE_SPACE_SHARE: Final = 0.5  # a cache may take at most this share of its file system's free space
+_writes_failed = False  # set by the first failed write of this process (FrameCache.store)
 
 
 @dataclass(frozen=True)
@@ -62,35 +64,49 @@ class FrameCache:
     def has(self, shard_sha256: str, key: str) -> bool:
         return bool(shard_sha256) and self.path(shard_sha256, key).is_file()
 
-    def load(self, shard_sha256: str, key: str) -> tuple[np.ndarray, SampleMeta]:
-        """``(p, meta)`` of a cached trajectory.
+    def load(self, shard_sha256: str, key: str, n_frames: int) -> tuple[np.ndarray, SampleMeta]:
+        """``(p, meta)`` of a cached trajectory the index says has ``n_frames`` frames.
 
         Raises:
-            InputFileError: the entry is unreadable or does not match ``key`` (names the file).
+            InputFileError: the entry is unreadable, or is not ``key``'s ``n_frames`` frames at this input
+                size (names the file).
         """
         path = self.path(shard_sha256, key)
         try:
             with np.load(path, allow_pickle=False) as entry:
                 p, meta_bytes = entry["p"], entry["meta"].tobytes()
             meta = SampleMeta.from_json(meta_bytes)
-        except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+        except (OSError, KeyError, TypeError, ValueError, zipfile.BadZipFile) as exc:
             raise InputFileError(path, f"unreadable frame-cache entry ({exc}); delete it, or set "
                                        "data.frame_cache=false") from None
-        if p.dtype != np.float32 or p.ndim != 3 or len(p) != meta.n_frames:
-            raise InputFileError(path, f"frame-cache entry holds {p.dtype} {p.shape} for {meta.n_frames} frames; "
-                                       "delete it, or set data.frame_cache=false")
+        expected = (n_frames, *self.input_hw)
+        if meta.key != key or p.dtype != np.float32 or p.shape != expected or meta.n_frames != n_frames:
+            raise InputFileError(path, f"frame-cache entry holds {meta.key}: {p.dtype} {p.shape}, expected {key}: "
+                                       f"float32 {expected}; delete it, or set data.frame_cache=false")
         return p, meta
 
+    @property
+    def input_hw(self) -> tuple[int, int]:
+        """(height, width) of the cached frames (from the directory name)."""
+        h, w = self.root.name.split("-", 1)[0].split("x")
+        return int(h), int(w)
+
     def store(self, shard_sha256: str, key: str, p: np.ndarray, meta_json: bytes) -> None:
-        """Write one entry atomically (a no-op without a shard hash)."""
-        if not shard_sha256:
+        """Write one entry atomically (a no-op without a shard hash). A failed write (disk full, quota) is
+        logged once per process and stops this process's writes: the cache only saves time."""
+        global _writes_failed
+        if not shard_sha256 or _writes_failed:
             return
         path = self.path(shard_sha256, key)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+        tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex}.tmp.npz")  # unique across ranks and hosts
         try:
+            path.parent.mkdir(parents=True, exist_ok=True)
             np.savez(tmp, p=np.ascontiguousarray(p, dtype=np.float32), meta=np.frombuffer(meta_json, dtype=np.uint8))
             os.replace(tmp, path)
+        except OSError as exc:
+            _writes_failed = True
+            log.warning("frame cache: cannot write %s (%s); this process decodes without caching from now on",
+                        path, exc)
         finally:
             tmp.unlink(missing_ok=True)
 
@@ -112,7 +128,12 @@ def open_frame_cache(enabled: bool, refs: Sequence, input_hw: tuple[int, int], p
     """
     if not enabled:
         return None
-    cache = FrameCache.for_input(input_hw, pool, base)
+    try:
+        cache = FrameCache.for_input(input_hw, pool, base)  # cache_dir() creates the base dir
+    except OSError as exc:
+        log.warning("frame cache off: cannot create the cache dir (%s); set SOCNAV_CACHE_DIR, or "
+                    "data.frame_cache=false to silence this", exc)
+        return None
     hashed = [r for r in refs if r.shard_sha256]
     missing = [r for r in hashed if not cache.has(r.shard_sha256, r.key)]
     need = sum(entry_bytes(r.n_frames, input_hw) for r in missing)

@@ -53,6 +53,14 @@ def content_config(cfg: DictConfig | dict[str, Any]) -> dict[str, Any]:
             if not any(k == e or k.startswith(e + ".") for e in EXECUTION_KEYS)}
 
 
+def schema_defaults() -> dict[str, Any]:
+    """The flattened defaults of the training schema: a run dir written before a setting existed is
+    compared as if it had that setting's default (it trained with it)."""
+    from train.config import TrainConfig  # train.config imports nothing from here; kept local for clarity
+
+    return flatten(OmegaConf.to_container(OmegaConf.structured(TrainConfig), throw_on_missing=False))
+
+
 def _holds_run(out_dir: Path) -> bool:
     return any((out_dir / name).exists() for name in (*RUN_FILES, *RUN_DIRS))
 
@@ -82,6 +90,7 @@ def prepare_run_dir(cfg: DictConfig, out_dir: Path) -> RunDirState:
         return RunDirState.FRESH
     previous = yaml.safe_load(previous_path.read_text()) or {}
     old, new = content_config(previous), content_config(cfg)
+    old = {**{k: v for k, v in schema_defaults().items() if k in new and k not in old}, **old}
     if old != new:
         raise ConfigError("out_dir", f"{out_dir} holds a training run of another config ({describe_difference(old, new)});"
                                      " use another out_dir, or overwrite=true to replace it")

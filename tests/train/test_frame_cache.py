@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import logging
+import re
 import shutil
 from pathlib import Path
 
@@ -71,7 +72,7 @@ def test_entries_are_per_shard_hash_and_input_size(dataset: Path, tmp_path: Path
     other = FrameCache.for_input((6, 8), "mean", base)
     assert not any(other.has(r.shard_sha256, r.key) for r in refs)
     one = refs[0]
-    p, meta = FrameCache.for_input(INPUT_HW, "mean", base).load(one.shard_sha256, one.key)
+    p, meta = FrameCache.for_input(INPUT_HW, "mean", base).load(one.shard_sha256, one.key, one.n_frames)
     assert p.shape == (one.n_frames, *INPUT_HW) and p.dtype == np.float32 and meta.key == one.key
     assert not FrameCache.for_input(INPUT_HW, "mean", base).has("", one.key)  # no hash, no entry
 
@@ -81,7 +82,7 @@ def test_a_damaged_entry_is_an_error_naming_it(dataset: Path, tmp_path: Path) ->
     _batches(dataset, cache)
     victim = sorted(cache.root.rglob("*.npz"))[0]
     victim.write_bytes(victim.read_bytes()[:100])
-    with pytest.raises(InputFileError, match=f"{victim}.*unreadable frame-cache entry.*data.frame_cache=false"):
+    with pytest.raises(InputFileError, match=f"{re.escape(str(victim))}.*unreadable frame-cache entry.*data.frame_cache=false"):
         _batches(dataset, cache)
 
 
@@ -120,3 +121,29 @@ def test_training_with_the_cache_learns_exactly_what_it_learns_without(train_cfg
     assert len(list((tmp_path / "cache" / "frames").rglob("*.npz"))) > 0
     assert runs["off"] == runs["cold"] == runs["warm"]
     shutil.rmtree(tmp_path / "cache")
+
+
+def test_a_failed_write_is_logged_once_and_training_data_are_unchanged(dataset: Path, tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch,
+                                                                     caplog: pytest.LogCaptureFixture) -> None:
+    import train.frame_cache as frame_cache
+
+    def disk_full(*_, **__):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(frame_cache.np, "savez", disk_full)
+    monkeypatch.setattr(frame_cache, "_writes_failed", False)
+    cache = FrameCache.for_input(INPUT_HW, "mean", tmp_path / "cache")
+    with caplog.at_level(logging.WARNING, logger="train.frame_cache"):
+        _assert_same(_batches(dataset, None), _batches(dataset, cache))
+    assert caplog.text.count("cannot write") == 1 and "No space left" in caplog.text
+    assert not list(cache.root.rglob("*.npz"))
+
+
+def test_an_entry_of_another_length_is_refused(dataset: Path, tmp_path: Path) -> None:
+    refs, _ = scan_datasets([dataset], source="real", scenes=None)
+    cache = FrameCache.for_input(INPUT_HW, "mean", tmp_path / "cache")
+    _batches(dataset, cache, refs=refs)
+    one = refs[0]
+    with pytest.raises(InputFileError, match=r"expected .*float32 \(99, 12, 16\)"):
+        cache.load(one.shard_sha256, one.key, 99)

@@ -46,6 +46,18 @@ def test_another_config_is_refused_with_the_keys_that_differ(train_cfg, tmp_path
     assert (tmp_path / "run" / "config.yaml").read_text() == config  # not rewritten with an lr never trained at
 
 
+def test_a_run_dir_from_before_a_setting_resumes_as_if_it_had_the_default(train_cfg, tmp_path: Path) -> None:
+    """A config.yaml written before ``model.pos_goal_history`` existed trained with its default: same run."""
+    train(train_cfg())
+    path = tmp_path / "run" / "config.yaml"
+    older = path.read_text().replace("  pos_goal_history: all\n", "")
+    assert older != path.read_text()
+    path.write_text(older)
+    assert train(train_cfg()).finished  # "already complete", not refused
+    with pytest.raises(ConfigError, match=r"model.pos_goal_history: 'all' -> 'last'"):
+        train(train_cfg("model.pos_goal_history=last"))
+
+
 def test_the_command_line_refusal_leaves_the_run_dir_as_it_was(tiny_root: Path, tmp_path: Path) -> None:
     run = tmp_path / "run"
     args = [sys.executable, "-m", "train.run", *TINY_TRAIN, f"data.root={tiny_root}", f"out_dir={run}",
