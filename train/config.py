@@ -86,6 +86,9 @@ class LossConfig:
     # floor's nearest visible point and marks 28% of Hotel frames (measured; see train/loss.py).
     beta_m: float = 0.5
     depth_reduction: str = "mean"  # over the image's pixels: sum (the paper's eq. 3) | mean (k independent of size)
+    # Beyond the paper: windows also weighted 1 + ||v_{t+1} - v_t|| / keyframe_mps (m/s; None = off): the
+    # windows where the walker changes course count more (train/loss.py). experiment=egoKeyframe.
+    keyframe_mps: Optional[float] = None
 
 
 @dataclass
@@ -192,6 +195,8 @@ def validate_train_config(cfg: Any) -> None:
     _check(cfg.loss.k >= 0, "loss.k", f"must be >= 0, got {cfg.loss.k}")
     _check(cfg.loss.c > 0, "loss.c", f"must be > 0, got {cfg.loss.c}")
     _check(cfg.loss.beta_m > 0, "loss.beta_m", f"must be > 0, got {cfg.loss.beta_m}")
+    _check(cfg.loss.keyframe_mps is None or float(cfg.loss.keyframe_mps) > 0, "loss.keyframe_mps",
+           f"must be null (off) or > 0 m/s, got {cfg.loss.keyframe_mps!r}")
     _check(cfg.loss.depth_reduction in DEPTH_REDUCTIONS, "loss.depth_reduction",
            f"must be one of {'|'.join(DEPTH_REDUCTIONS)}, got {cfg.loss.depth_reduction!r}")
     for name in ("pretrain", "finetune"):

@@ -25,7 +25,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -91,7 +91,8 @@ def validation_batches(ckpt: Checkpoint, data_root: str | None) -> tuple[list[Ba
     if len(full) < 2:
         raise ConfigError("data.batch_size", f"{len(full)} full validation batch(es): need 2 to swap views between")
     left_out = sum(b["velocity"].shape[0] for b in batches) - plan.batch_size * len(full)
-    return full, left_out, loss_params(cfg, run)
+    # Lv without keyframe weights (loss.keyframe_mps), so checkpoints of every experiment compare
+    return full, left_out, replace(loss_params(cfg, run), keyframe_mps=None)
 
 
 def _predict(model: DeepSocNav, batch: Batch, params: LossParams) -> tuple[float, torch.Tensor]:

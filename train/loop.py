@@ -15,16 +15,19 @@ from tqdm import tqdm
 from train.loss import LossTerms, deepsocnav_loss
 
 BATCH_KEYS: Final = ("frames", "index", "next_index", "pos_goal", "velocity", "min_p")  # what a step uses
+KEYFRAME_KEY: Final = "velocity_change"  # used too with loss.keyframe_mps
 
 
 @dataclass(frozen=True)
 class LossParams:
-    """``k``, ``beta`` (p units), ``c`` and the depth term's pixel reduction of :func:`train.loss.deepsocnav_loss`."""
+    """``k``, ``beta`` (p units), ``c``, the depth term's pixel reduction and the keyframe scale (m/s, None =
+    off) of :func:`train.loss.deepsocnav_loss`."""
 
     k: float
     beta: float
     c: float
     depth_reduction: str
+    keyframe_mps: Optional[float] = None
 
 
 @dataclass
@@ -66,10 +69,12 @@ def forward_with_loss(model: nn.Module, batch: dict[str, torch.Tensor], params: 
                       amp: bool) -> tuple[dict[str, Optional[torch.Tensor]], LossTerms]:
     """Forward one packed batch (:func:`train.windows.pack_batch`): the model's outputs and the loss terms."""
     b = {k: batch[k].to(device, non_blocking=True) for k in BATCH_KEYS}
+    change = batch[KEYFRAME_KEY].to(device, non_blocking=True) if params.keyframe_mps is not None else None
     with autocast_context(device, amp):
         out = model(b["frames"], b["pos_goal"], b["index"])
     return out, deepsocnav_loss(out["velocity"], b["velocity"], out["next_depth"], b["frames"][b["next_index"]],
-                                b["min_p"], params.k, params.beta, params.c, params.depth_reduction)
+                                b["min_p"], params.k, params.beta, params.c, params.depth_reduction,
+                                change, params.keyframe_mps)
 
 
 def batch_loss(model: nn.Module, batch: dict[str, torch.Tensor], params: LossParams, device: torch.device,

@@ -118,8 +118,9 @@ def window_spec(cfg: DictConfig, run: RunData) -> WindowSpec:
 
 def loss_params(cfg: DictConfig, run: RunData) -> LossParams:
     """The loss settings (``loss.*``), beta in ``p`` units of this run's d_max."""
+    keyframe = cfg.loss.keyframe_mps
     return LossParams(float(cfg.loss.k), float(cfg.loss.beta_m) / run.max_range_m, float(cfg.loss.c),
-                      str(cfg.loss.depth_reduction))
+                      str(cfg.loss.depth_reduction), None if keyframe is None else float(keyframe))
 
 
 def normaliser_for(run: RunData, resumed: Optional[Checkpoint]) -> PositionNormaliser:

@@ -59,6 +59,8 @@ class TrajectoryArrays:
             frame or the heading frame of ``t``), m/s; the last row is unused.
         min_p: (N,) float32 ``min(p_t)`` at native resolution (``min_depth_m / d_max``, capped at 1).
         frame: (N,) int64 frame numbers on the factory grid.
+        change_mps: (N,) float32 ``||target_t - v_t||``, how far row ``t``'s target departs from the
+            current velocity, m/s (:func:`train.loss.keyframe_weight`); the last row is unused.
     """
 
     key: str
@@ -67,6 +69,7 @@ class TrajectoryArrays:
     targets_mps: np.ndarray
     min_p: np.ndarray
     frame: np.ndarray
+    change_mps: np.ndarray
 
 
 def trajectory_arrays(
@@ -94,10 +97,14 @@ def arrays_from_input_depth(
     heading = np.asarray(meta.heading_rad, dtype=np.float64)
     features = step_features(coordinates, normaliser, xy, heading, velocity, np.asarray(meta.goal_m))
     targets = velocity_targets(coordinates, velocity, heading, target_steps)
+    world_targets = targets if coordinates == "world" else velocity_targets("world", velocity, heading, target_steps)
+    change = np.hypot(*(world_targets.astype(np.float64) - velocity).T)  # the norm is the same in any frame
+    change[-1] = 0.0
     min_p = np.minimum(meta.min_depth_m / d_max, 1.0).astype(np.float32)
     return TrajectoryArrays(
         key=meta.key, p=p, features=features,
         targets_mps=targets.astype(np.float32), min_p=min_p, frame=meta.frame.astype(np.int64),
+        change_mps=change.astype(np.float32),
     )
 
 
@@ -112,7 +119,8 @@ def make_window(arrays: TrajectoryArrays, t: int, frames: int) -> Window:
     Returns:
         ``depth`` (T, h, w) float32, ``pos_goal`` (T, 4) float32, ``next_depth`` (h, w) float32,
         ``velocity`` (2,) float32 = v_{t+1} (in the run's coordinates), ``min_p`` () float32 = min(p_t),
-        ``frame`` (T+1,) int64 frame numbers of the inputs and the next frame.
+        ``velocity_change`` () float32 = ||v_{t+1} - v_t|| (m/s), ``frame`` (T+1,) int64 frame numbers of
+        the inputs and the next frame.
     """
     if not 0 <= t < len(arrays.frame) - 1:
         raise IndexError(f"window end {t} outside 0..{len(arrays.frame) - 2} of {arrays.key}")
@@ -124,6 +132,7 @@ def make_window(arrays: TrajectoryArrays, t: int, frames: int) -> Window:
         "next_depth": arrays.p[t + 1],
         "velocity": arrays.targets_mps[t],
         "min_p": arrays.min_p[t],
+        "velocity_change": arrays.change_mps[t],
         "frame": np.append(arrays.frame[idx], arrays.frame[t + 1]),  # (T+1,) copy
     }
 
@@ -204,7 +213,8 @@ def pack_batch(windows: Sequence[WindowRef], frames: int) -> Batch:
         ``frames`` (U, h, w) float32 distinct ``p`` frames; ``index`` (B, T) int64 and ``next_index``
         (B,) int64 into them (window ``b``'s inputs ``frames[index[b]]`` = :func:`make_window`'s
         ``depth``, its target ``frames[next_index[b]]`` = ``next_depth``); ``pos_goal`` (B, T, 4),
-        ``velocity`` (B, 2), ``min_p`` (B,) float32 and ``frame`` (B, T + 1) int64 as in :func:`make_window`.
+        ``velocity`` (B, 2), ``min_p`` (B,), ``velocity_change`` (B,) float32 and ``frame`` (B, T + 1) int64
+        as in :func:`make_window`.
     """
     by_trajectory: dict[int, list[int]] = {}
     for b, (arrays, _) in enumerate(windows):
@@ -225,6 +235,7 @@ def pack_batch(windows: Sequence[WindowRef], frames: int) -> Batch:
         "pos_goal": np.stack([a.features[s] for (a, _), s in zip(windows, steps)]),
         "velocity": np.stack([a.targets_mps[t] for a, t in windows]),
         "min_p": np.array([a.min_p[t] for a, t in windows], dtype=np.float32),
+        "velocity_change": np.array([a.change_mps[t] for a, t in windows], dtype=np.float32),
         "frame": np.stack([np.append(a.frame[s], a.frame[t + 1]) for (a, t), s in zip(windows, steps)]),
     }
 

@@ -153,3 +153,32 @@ def test_the_fourth_variant_sees_its_goal_at_the_last_step_only(train_cfg) -> No
 def test_an_unknown_pos_goal_history_is_refused(train_cfg) -> None:
     with pytest.raises(ConfigError, match="model.pos_goal_history"):
         validate_train_config(train_cfg("model.pos_goal_history=first"))
+
+
+def test_the_keyframe_variant_trains_and_weights_its_batches(train_cfg) -> None:
+    """experiment=egoKeyframe trains end to end, and its loss settings weight a batch by its windows'
+    course changes (the tiny fixture's changes are all equal, so the weights are checked on a batch
+    whose changes differ)."""
+    from train.loop import LossParams, batch_loss
+    from train.model import DeepSocNav
+
+    report = train(train_cfg("experiment=egoKeyframe", "stages.pretrain.enabled=false"))
+    ckpt = read_checkpoint(report.policy_path)
+    assert ckpt.inputs.coordinates == "ego" and ckpt.config["loss"]["keyframe_mps"] == 0.02
+    torch.manual_seed(0)
+    model = DeepSocNav(ckpt.model_spec)
+    h, w = ckpt.model_spec.in_height_px, ckpt.model_spec.in_width_px
+    t, b = ckpt.model_spec.frames, 3
+    index = torch.arange(b)[:, None] + torch.arange(t)[None]
+    batch = {"frames": torch.rand(t + b, h, w), "index": index, "next_index": index[:, -1] + 1,
+             "pos_goal": torch.rand(b, t, 4), "velocity": torch.randn(b, 2), "min_p": torch.ones(b),
+             "velocity_change": torch.tensor([0.0, 0.0, 0.5])}
+    with torch.no_grad():
+        plain, keyed = (batch_loss(model, batch, LossParams(0.1, 0.07, 2.0, "mean", kf), torch.device("cpu"), amp=False)
+                        for kf in (None, 0.02))
+    assert keyed.velocity.item() != pytest.approx(plain.velocity.item(), rel=1e-3)
+
+
+def test_a_non_positive_keyframe_scale_is_refused(train_cfg) -> None:
+    with pytest.raises(ConfigError, match="loss.keyframe_mps"):
+        validate_train_config(train_cfg("loss.keyframe_mps=0"))

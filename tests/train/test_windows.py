@@ -43,6 +43,7 @@ def _arrays(n: int) -> TrajectoryArrays:
         features=np.arange(n * 4, dtype=np.float32).reshape(n, 4),
         targets_mps=np.stack([np.arange(1, n + 1), -np.arange(1, n + 1)], axis=1).astype(np.float32),  # v_{t+1}
         min_p=np.arange(n, dtype=np.float32) / 10, frame=np.arange(50, 50 + n),
+        change_mps=np.arange(n, dtype=np.float32) / 100,
     )
 
 
@@ -53,6 +54,7 @@ def test_make_window_takes_history_next_frame_and_next_velocity() -> None:
     assert w["next_depth"][0, 0] == 4.0
     assert w["velocity"].tolist() == [4.0, -4.0]  # v_{t+1}, not v_t
     assert w["min_p"] == pytest.approx(0.3)  # min(p_t) of the last input frame
+    assert w["velocity_change"] == pytest.approx(0.03)
     assert w["pos_goal"][:, 0].tolist() == [4.0, 8.0, 12.0]
     padded = make_window(_arrays(6), t=0, frames=3)
     assert padded["frame"].tolist() == [50, 50, 50, 51]
@@ -63,7 +65,7 @@ def test_make_window_takes_history_next_frame_and_next_velocity() -> None:
 def _five_pedestrians(n: int = 8) -> list[tuple[TrajectoryArrays, np.ndarray]]:
     base = _arrays(n)
     return [(TrajectoryArrays(f"p{i}", base.p + 10 * i, base.features, base.targets_mps, base.min_p,
-                              frame=np.arange(n) + 100 * i), window_ends(n, 2, True)) for i in range(5)]
+                              frame=np.arange(n) + 100 * i, change_mps=base.change_mps), window_ends(n, 2, True)) for i in range(5)]
 
 
 @pytest.mark.parametrize("run_length", [1, 3])
@@ -99,7 +101,7 @@ def test_packed_batches_hold_each_frame_once_and_rebuild_every_window() -> None:
             w = make_window(arrays, t, 3)
             np.testing.assert_array_equal(batch["frames"][batch["index"][b]], w["depth"])
             np.testing.assert_array_equal(batch["frames"][batch["next_index"][b]], w["next_depth"])
-            for name in ("pos_goal", "velocity", "min_p", "frame"):
+            for name in ("pos_goal", "velocity", "min_p", "velocity_change", "frame"):
                 np.testing.assert_array_equal(batch[name][b], w[name])
     one = pack_batch([(items[0][0], 4), (items[0][0], 5)], frames=3)  # frames 2..6 of one pedestrian, once each
     assert one["frames"][:, 0, 0].tolist() == [2.0, 3.0, 4.0, 5.0, 6.0]
@@ -199,6 +201,9 @@ def test_ego_coordinates_turn_goal_and_target_into_the_heading_frame(tiny_root: 
         offset = np.subtract(traj.meta.goal_m, [traj.meta.x_m[t], traj.meta.y_m[t]])
         np.testing.assert_allclose(turn @ (10.0 * ego.features[t, :2]), offset, rtol=1e-5, atol=1e-5)
         np.testing.assert_allclose(ego.features[t, 2:], offset / np.linalg.norm(offset) @ turn, rtol=1e-5, atol=1e-6)
+        change = np.linalg.norm(np.subtract(velocity_of(5, t + 1), velocity_of(5, t)))  # ||v_{t+1} - v_t||
+        assert world.change_mps[t] == pytest.approx(change, rel=1e-5, abs=1e-6)
+        assert ego.change_mps[t] == pytest.approx(change, rel=1e-5, abs=1e-6)  # the same in the heading frame
 
 
 def test_schema_1_shards_give_the_same_windows(tiny_root: Path, tmp_path: Path) -> None:
