@@ -99,7 +99,7 @@ def arrays_from_input_depth(
     targets = velocity_targets(coordinates, velocity, heading, target_steps)
     world_targets = targets if coordinates == "world" else velocity_targets("world", velocity, heading, target_steps)
     change = np.hypot(*(world_targets.astype(np.float64) - velocity).T)  # the norm is the same in any frame
-    change[-1] = 0.0
+    change[-1:] = 0.0  # no window ends at the last frame
     min_p = np.minimum(meta.min_depth_m / d_max, 1.0).astype(np.float32)
     return TrajectoryArrays(
         key=meta.key, p=p, features=features,
