@@ -34,13 +34,12 @@ from common.storage import is_remote, open_binary
 from factory.dataset.samples import META_EXT, SampleMeta, decode_sample
 from train.frame_cache import FrameCache
 from train.index import TrajectoryRef, unit_hash
-from train.inputs import PositionNormaliser
+from train.inputs import PositionNormaliser, input_depth
 from train.windows import (
     Batch,
     TrajectoryArrays,
     arrays_from_input_depth,
     batches,
-    input_depth,
     ordered_windows,
     pooled_windows,
     window_ends,

@@ -117,6 +117,12 @@ def depth_mm_to_p(depth_mm: np.ndarray, max_range_m: float) -> np.ndarray:
     return np.minimum(np.asarray(depth_mm, dtype=np.float32) / max_mm, np.float32(1.0))
 
 
+def input_depth(depth_mm: np.ndarray, max_range_m: float, input_hw: tuple[int, int], pool: str) -> np.ndarray:
+    """(..., H, W) uint16 millimetres -> (..., h, w) contiguous float32 ``p`` at the model input size: what
+    the loader feeds (and :mod:`train.frame_cache` stores) and what the policy feeds, one frame at a time."""
+    return np.ascontiguousarray(downscale_depth(depth_mm_to_p(depth_mm, max_range_m), input_hw, pool))
+
+
 def downscale_factors(native_hw: tuple[int, int], input_hw: tuple[int, int]) -> tuple[int, int]:
     """Integer block sizes (rows, cols) taking the native frame size to the input size.
 

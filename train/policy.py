@@ -23,8 +23,7 @@ from train.checkpoint import PolicyInputs, read_checkpoint
 from train.inputs import (
     EGO_COORDINATES,
     PositionNormaliser,
-    depth_mm_to_p,
-    downscale_depth,
+    input_depth,
     rotate,
     step_features,
 )
@@ -104,7 +103,7 @@ class DeepSocNavPolicy:
         native = (self.inputs.native_height_px, self.inputs.native_width_px)
         if tuple(depth_mm.shape) != native:
             raise ValueError(f"depth frame is {depth_mm.shape}, the model was trained on {native} renders")
-        return downscale_depth(depth_mm_to_p(depth_mm, self.inputs.max_range_m), self.inputs.input_hw, self.inputs.pool)
+        return input_depth(depth_mm, self.inputs.max_range_m, self.inputs.input_hw, self.inputs.pool)
 
     def reset(self) -> None:
         """Forget the history (start of an episode)."""

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from factory.dataset.samples import SampleMeta, Trajectory
-from train.inputs import PositionNormaliser, depth_mm_to_p, downscale_depth, step_features, velocity_targets
+from train.inputs import PositionNormaliser, input_depth, step_features, velocity_targets
 
 Window = dict[str, Any]
 Batch = dict[str, np.ndarray]
@@ -79,12 +79,6 @@ def trajectory_arrays(
     """Decode-side preparation: normalise depth and downscale it; coordinate features and targets."""
     p = input_depth(traj.depth_mm, float(traj.meta.max_range_m), input_hw, pool)
     return arrays_from_input_depth(traj.meta, p, normaliser, coordinates, target_steps)
-
-
-def input_depth(depth_mm: np.ndarray, max_range_m: float, input_hw: tuple[int, int], pool: str) -> np.ndarray:
-    """(N, H, W) uint16 millimetres -> (N, h, w) float32 ``p`` at the model input size (what
-    :mod:`train.frame_cache` stores)."""
-    return np.ascontiguousarray(downscale_depth(depth_mm_to_p(depth_mm, max_range_m), input_hw, pool))
 
 
 def arrays_from_input_depth(
