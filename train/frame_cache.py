@@ -47,16 +47,19 @@ class FrameCache:
 
     Attributes:
         root: ``<cache_dir>/frames/<version>/<h>x<w>-<pool>``.
+        input_hw: (height, width) of the cached frames.
     """
 
     root: Path
+    input_hw: tuple[int, int]
 
     @classmethod
     def for_input(cls, input_hw: tuple[int, int], pool: str, base: Optional[Path] = None) -> FrameCache:
         """The cache of ``input_hw`` (height, width) frames pooled with ``pool``, under ``base``
         (default ``common.paths.cache_dir()``)."""
         h, w = input_hw
-        return cls((base if base is not None else cache_dir()) / "frames" / CACHE_VERSION / f"{h}x{w}-{pool}")
+        return cls((base if base is not None else cache_dir()) / "frames" / CACHE_VERSION / f"{h}x{w}-{pool}",
+                   (int(h), int(w)))
 
     def path(self, shard_sha256: str, key: str) -> Path:
         return self.root / shard_sha256[:20] / f"{key}.npz"
@@ -84,12 +87,6 @@ class FrameCache:
             raise InputFileError(path, f"frame-cache entry holds {meta.key}: {p.dtype} {p.shape}, expected {key}: "
                                        f"float32 {expected}; delete it, or set data.frame_cache=false")
         return p, meta
-
-    @property
-    def input_hw(self) -> tuple[int, int]:
-        """(height, width) of the cached frames (from the directory name)."""
-        h, w = self.root.name.split("-", 1)[0].split("x")
-        return int(h), int(w)
 
     def store(self, shard_sha256: str, key: str, p: np.ndarray, meta_json: bytes) -> None:
         """Write one entry atomically (a no-op without a shard hash). A failed write (disk full, quota) is
