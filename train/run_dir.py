@@ -25,6 +25,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from common.errors import ConfigError
 from factory.dataset.outdir import describe_difference, flatten
+from train.config import TrainConfig
 
 log = logging.getLogger(__name__)
 CONFIG_NAME: Final = "config.yaml"
@@ -56,8 +57,6 @@ def content_config(cfg: DictConfig | dict[str, Any]) -> dict[str, Any]:
 def schema_defaults() -> dict[str, Any]:
     """The flattened defaults of the training schema: a run dir written before a setting existed is
     compared as if it had that setting's default (it trained with it)."""
-    from train.config import TrainConfig  # train.config imports nothing from here; kept local for clarity
-
     return flatten(OmegaConf.to_container(OmegaConf.structured(TrainConfig), throw_on_missing=False))
 
 
