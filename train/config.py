@@ -73,6 +73,10 @@ class DataConfig:
     val_fraction: float = 0.1  # of train-split trajectories held out for validation (paper: 1/10)
     prefetch_batches: int = 4  # per worker
     frame_cache: bool = True  # keep decoded model-size depth on disk for later epochs/runs (train.frame_cache)
+    # An epoch whose every trajectory is in the frame cache is read in the training process, without loader
+    # workers: reading cached frames costs less than handing batches between processes (BENCHMARKS.md); the
+    # batches are the same either way (train.data.WindowStream).
+    in_process_when_cached: bool = True
 
 
 @dataclass

@@ -220,8 +220,17 @@ class WindowStream(IterableDataset):
                     decoded.close()  # the shard's file now, not when the generator is collected
 
     def __iter__(self) -> Iterator[Batch]:
+        """In a DataLoader worker: that worker's chunk. In the training process itself (no workers):
+        every chunk of the rank, round-robin, skipping the exhausted ones -- the order in which a
+        DataLoader with one worker per chunk delivers them, so a run reads the same batches whether
+        its loader has workers or not."""
         info = get_worker_info()
-        worker = info.id if info is not None else 0
+        if info is not None:
+            return self.worker_batches(info.id)
+        return round_robin([self.worker_batches(w) for w in range(len(self.plan.chunks[self.rank]))])
+
+    def worker_batches(self, worker: int) -> Iterator[Batch]:
+        """The batches of chunk ``worker`` of this rank."""
         chunk = self.chunk(worker)
         if not chunk:
             return iter(())
@@ -232,6 +241,23 @@ class WindowStream(IterableDataset):
             rng = np.random.default_rng([self.seed, self.epoch, self.rank, worker])
             windows = pooled_windows(items, self.shuffle_pool, rng, self.run_length)
         return batches(windows, self.spec.frames, self.plan.batch_size, self.drop_last)
+
+    def cached(self) -> bool:
+        """Every trajectory of this rank's share is in the frame cache (reading it decodes nothing)."""
+        return self.cache is not None and all(
+            self.cache.has(p.ref.shard_sha256, p.ref.key) for chunk in self.plan.chunks[self.rank] for p in chunk)
+
+
+def round_robin(streams: Sequence[Iterator[Batch]]) -> Iterator[Batch]:
+    """One item of each stream in turn, dropping a stream once it is exhausted."""
+    active = list(streams)
+    while active:
+        for stream in list(active):
+            item = next(stream, None)
+            if item is None:
+                active.remove(stream)
+            else:
+                yield item
 
 
 def _fsspec_streams(shards: Iterable[dict]) -> Iterator[dict]:

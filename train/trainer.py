@@ -157,6 +157,7 @@ class Trainer:
         self.amp = cfg.amp == "on" or (cfg.amp == "auto" and device.type == "cuda")
         self.params = loss_params(cfg, self.run_data)
         self.window_spec = window_spec(cfg, self.run_data)
+        self._said_in_process = False  # logged once per run (train.trainer._loader_workers)
         self.frame_cache = open_frame_cache(
             bool(cfg.data.frame_cache), [r for data in self.run_data.stages.values() for r in (*data.train, *data.val)],
             self.run_data.input_hw, str(cfg.data.pool))
@@ -255,7 +256,7 @@ class Trainer:
             log.warning("%s epoch %d: fewer windows than one batch per loader worker; nothing to train on", name, epoch)
         stream = WindowStream(plan, info.rank, self.window_spec, self.normaliser, d.shuffle_pool, self.cfg.seed, epoch,
                               run_length=d.run_length, drop_last=True, cache=self.frame_cache)
-        loader = make_loader(stream, d.workers, self.device.type == "cuda", d.prefetch_batches)
+        loader = make_loader(stream, self._loader_workers(stream), self.device.type == "cuda", d.prefetch_batches)
         windows_per_step = d.batch_size * info.world_size
 
         def on_step(_: int, terms: Any) -> None:
@@ -275,13 +276,25 @@ class Trainer:
         val_totals = self._validate(val_refs)
         return self._end_epoch(name, epoch, optimizer, scaler, train_totals, val_totals, seconds)
 
+    def _loader_workers(self, stream: WindowStream) -> int:
+        """``data.workers``, or 0 when ``data.in_process_when_cached`` and the frame cache holds every
+        trajectory of the stream (the same batches in the same order either way)."""
+        d = self.cfg.data
+        if d.workers and d.in_process_when_cached and stream.cached():
+            if not self._said_in_process:
+                log.info("every trajectory of this epoch is in the frame cache: read in the training process, "
+                         "without loader workers (data.in_process_when_cached=false keeps %d)", d.workers)
+                self._said_in_process = True
+            return 0
+        return d.workers
+
     def _validate(self, val_refs: tuple[TrajectoryRef, ...]) -> Totals:
         d, info = self.cfg.data, self.info
         plan = plan_epoch(val_refs, self.window_spec, epoch=0, seed=self.cfg.seed, stride=d.val_stride, shuffle=False,
                           world_size=info.world_size, workers=d.workers, batch_size=d.batch_size, drop_last=False)
         stream = WindowStream(plan, info.rank, self.window_spec, self.normaliser, 0, self.cfg.seed, 0, drop_last=False,
                               cache=self.frame_cache)
-        loader = make_loader(stream, d.workers, self.device.type == "cuda", d.prefetch_batches)
+        loader = make_loader(stream, self._loader_workers(stream), self.device.type == "cuda", d.prefetch_batches)
         local = validate(self.model, loader, self.params, self.device, self.amp)
         return Totals.from_list(all_reduce_sum(local.as_list(), info, self.device))
 

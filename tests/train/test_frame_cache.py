@@ -23,10 +23,13 @@ INPUT_HW = (12, 16)  # half the tiny shards' 24x32: the cache holds the pooled f
 SPEC = WindowSpec(frames=3, pad_start=True, input_hw=INPUT_HW, pool="mean", coordinates="ego", target_steps=2)
 
 
-def _batches(dataset: Path, cache: FrameCache | None, workers: int = 0, refs=None) -> list[dict[str, np.ndarray]]:
+def _batches(dataset: Path, cache: FrameCache | None, workers: int = 0, refs=None,
+             plan_workers: int | None = None) -> list[dict[str, np.ndarray]]:
+    """The batches of one epoch, read by ``workers`` loader workers from a plan cut for ``plan_workers``
+    (default ``workers``) consumers."""
     refs = refs or scan_datasets([dataset], source="real", scenes=None)[0]
-    plan = plan_epoch(refs, SPEC, epoch=0, seed=3, stride=1, shuffle=True, world_size=1, workers=workers,
-                      batch_size=4, drop_last=False)
+    plan = plan_epoch(refs, SPEC, epoch=0, seed=3, stride=1, shuffle=True, world_size=1,
+                      workers=workers if plan_workers is None else plan_workers, batch_size=4, drop_last=False)
     stream = WindowStream(plan, 0, SPEC, PositionNormaliser.from_points(r.box_m for r in refs), shuffle_pool=3,
                           seed=3, epoch=0, run_length=2, drop_last=False, cache=cache)
     loader = make_loader(stream, workers=workers, pin_memory=False, prefetch_batches=2)
@@ -62,6 +65,18 @@ def test_warm_cache_gives_the_same_batches_without_reading_the_shards(dataset: P
     warm = _batches(dataset, cache, workers, refs)
     _assert_same(uncached, cold)
     _assert_same(uncached, warm)
+
+
+def test_an_epoch_read_in_process_gives_the_batches_of_its_loader_workers_in_their_order(dataset: Path,
+                                                                                        tmp_path: Path) -> None:
+    refs, _ = scan_datasets([dataset], source="real", scenes=None)
+    by_workers = _batches(dataset, None, workers=2, refs=refs)
+    in_process = _batches(dataset, None, workers=0, refs=refs, plan_workers=2)
+    one_chunk = _batches(dataset, None, workers=0, refs=refs)
+    _assert_same(by_workers, in_process)
+    assert [len(b["index"]) for b in by_workers] == [len(b["index"]) for b in in_process]
+    assert len(one_chunk) < len(by_workers) or any(  # a one-chunk plan is another epoch: the test can fail
+        not np.array_equal(a["frames"], b["frames"]) for a, b in zip(one_chunk, by_workers))
 
 
 def test_entries_are_per_shard_hash_and_input_size(dataset: Path, tmp_path: Path) -> None:
@@ -109,17 +124,23 @@ def _losses(out_dir: Path) -> list[tuple[str, str, str]]:
 
 
 def test_training_with_the_cache_learns_exactly_what_it_learns_without(train_cfg, tmp_path: Path,
-                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+                                                                      monkeypatch: pytest.MonkeyPatch,
+                                                                      caplog: pytest.LogCaptureFixture) -> None:
     monkeypatch.setenv("SOCNAV_CACHE_DIR", str(tmp_path / "cache"))
     runs = {}
-    for name, overrides in (("off", ["data.frame_cache=false"]), ("cold", []), ("warm", [])):
+    for name, overrides in (("off", ["data.frame_cache=false"]), ("cold", []), ("warm", []),
+                            ("warm-workers", ["data.in_process_when_cached=false"])):
         out = tmp_path / name
-        train(train_cfg("data.input_width_px=16", "data.input_height_px=12", f"out_dir={out}", *overrides))
+        with caplog.at_level(logging.INFO, logger="train.trainer"):
+            caplog.clear()
+            train(train_cfg("data.input_width_px=16", "data.input_height_px=12", "data.workers=2", f"out_dir={out}",
+                            *overrides))
         runs[name] = _losses(out)
+        assert ("read in the training process" in caplog.text) == (name == "warm"), name
         if name == "off":
             assert not (tmp_path / "cache" / "frames").exists()
     assert len(list((tmp_path / "cache" / "frames").rglob("*.npz"))) > 0
-    assert runs["off"] == runs["cold"] == runs["warm"]
+    assert runs["off"] == runs["cold"] == runs["warm"] == runs["warm-workers"]
     shutil.rmtree(tmp_path / "cache")
 
 
