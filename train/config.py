@@ -20,6 +20,7 @@ from omegaconf import MISSING
 from common.errors import ConfigError
 
 FRAME_ACTIVATIONS: Final = ("relu", "leaky_relu")  # train.model.activation's names
+FRAME_NORMS: Final = ("none", "layer")  # train.model.FrameEncoder
 POS_GOAL_HISTORIES: Final = ("all", "last")  # train.model.ModelSpec.pos_goal_history
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")
@@ -50,6 +51,9 @@ class ModelConfig:
     # Which steps' position/goal features the LSTM gets: all (the paper) | last (earlier steps zeroed, so
     # the agent's past motion is in its views only: experiment=egoPosLast).
     pos_goal_history: str = "all"
+    # The frame embedding's last step: none (the activation, as every layer) | layer (a LayerNorm instead of
+    # the last activation: no unit of it can die; experiment=egoKeyframeNorm).
+    frame_norm: str = "none"
 
 
 @dataclass
@@ -169,6 +173,8 @@ def _validate_model(m: Any) -> None:
     _check(len(m.decoder_channels) >= 1, "model.decoder_channels", "needs at least one upsampling stage")
     _check(m.frame_activation in FRAME_ACTIVATIONS, "model.frame_activation",
            f"must be one of {'|'.join(FRAME_ACTIVATIONS)}, got {m.frame_activation!r}")
+    _check(m.frame_norm in FRAME_NORMS, "model.frame_norm", f"must be one of {'|'.join(FRAME_NORMS)}, got "
+                                                            f"{m.frame_norm!r}")
     _check(m.pos_goal_history in POS_GOAL_HISTORIES, "model.pos_goal_history",
            f"must be one of {'|'.join(POS_GOAL_HISTORIES)}, got {m.pos_goal_history!r}")
 

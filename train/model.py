@@ -50,6 +50,9 @@ class ModelSpec:
         depth_head: build head 2.
         decoder_channels: channels of head 2 at each of its 2x upsampling stages.
         frame_activation: the frame encoder's (CNN + MLP) nonlinearity, ``relu`` | ``leaky_relu``.
+        frame_norm: the frame embedding's last step: ``none`` (the activation, as every layer) | ``layer``
+            (no activation after the last linear layer, then ``LayerNorm``: zero mean and unit variance per
+            frame, so no unit can stop firing for good and a view's constant part cannot swamp the LSTM).
         pos_goal_history: ``all`` steps' position/goal features enter the LSTM (the paper), or only the
             ``last`` step's (earlier steps zeroed): past motion can then be read from the views alone.
     """
@@ -70,6 +73,7 @@ class ModelSpec:
     decoder_channels: tuple[int, ...]
     frame_activation: str
     pos_goal_history: str
+    frame_norm: str = "none"
 
     @classmethod
     def from_config(cls, model_cfg: Any, frames: int, in_hw: tuple[int, int]) -> ModelSpec:
@@ -83,6 +87,7 @@ class ModelSpec:
             lstm_layers=int(model_cfg.lstm_layers), velocity_mlp=tup("velocity_mlp"),
             depth_head=bool(model_cfg.depth_head), decoder_channels=tup("decoder_channels"),
             frame_activation=str(model_cfg.frame_activation), pos_goal_history=str(model_cfg.pos_goal_history),
+            frame_norm=str(model_cfg.frame_norm),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -90,7 +95,8 @@ class ModelSpec:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ModelSpec:
-        values = {"frame_activation": "relu", "pos_goal_history": "all", **values}  # checkpoints from before them
+        values = {"frame_activation": "relu", "pos_goal_history": "all", "frame_norm": "none",
+                  **values}  # checkpoints from before them
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
@@ -162,7 +168,11 @@ class FrameEncoder(nn.Module):
             channels = out
         layers.append(nn.AdaptiveAvgPool2d(spec.pool_grid))
         self.cnn = nn.Sequential(*layers)
-        self.mlp = mlp(channels * spec.pool_grid[0] * spec.pool_grid[1], spec.frame_mlp, kind=spec.frame_activation)
+        normed = spec.frame_norm == "layer"
+        self.mlp = mlp(channels * spec.pool_grid[0] * spec.pool_grid[1], spec.frame_mlp, last_activation=not normed,
+                       kind=spec.frame_activation)
+        if normed:
+            self.mlp.append(nn.LayerNorm(spec.frame_mlp[-1]))
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         first, rest = self.cnn[0], self.cnn[1:]

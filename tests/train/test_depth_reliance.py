@@ -84,3 +84,22 @@ def test_old_checkpoints_read_as_relu(train_cfg) -> None:
     spec = ckpt.model_spec.to_dict()
     del spec["frame_activation"]
     assert type(ckpt.model_spec).from_dict(spec).frame_activation == "relu"
+
+
+def test_a_layer_normalised_frame_embedding_trains_reloads_and_is_measured(train_cfg) -> None:
+    ckpt = _trained(train_cfg, "experiment=egoKeyframeNorm")
+    assert ckpt.model_spec.frame_norm == "layer"
+    encoder = ckpt.build_model().frame_encoder
+    assert isinstance(encoder.mlp[-1], torch.nn.LayerNorm) and not isinstance(encoder.mlp[-2], torch.nn.ReLU)
+    frames = torch.rand(5, 1, ckpt.model_spec.in_height_px, ckpt.model_spec.in_width_px)
+    with torch.no_grad():
+        embedded = encoder(frames)
+    torch.testing.assert_close(embedded.mean(dim=1), torch.zeros(5), atol=1e-2, rtol=0)  # zero mean per frame...
+    assert (embedded > 0).any(dim=0).sum() > 0  # ...so some units fire; unlike a ReLU's, none is off for good
+    report = depth_reliance(ckpt)
+    assert report.frame_units == ckpt.model_spec.frame_mlp[-1]
+    spec = ckpt.model_spec.to_dict()
+    del spec["frame_norm"]
+    assert type(ckpt.model_spec).from_dict(spec).frame_norm == "none"  # checkpoints from before it
+    with pytest.raises(ConfigError, match="model.frame_norm"):
+        validate_train_config(train_cfg("model.frame_norm=batch"))
