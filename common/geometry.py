@@ -17,3 +17,20 @@ def polyline_length_m(xy_m: ArrayLike) -> float:
     """
     xy = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
     return float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
+
+
+def walking_pace_mps(positions_m: ArrayLike, rate_hz: float) -> float:
+    """A walker's pace: its path length over its duration, m/s (0 for fewer than two samples).
+
+    The speed the evaluator gives its model-based policies as preferred (``EpisodeSpec.preferred_speed_mps``)
+    and, closed loop and in training, ``ego_pace`` DeepSocNav checkpoints (``train.inputs``). The path
+    length is accumulated step by step, as ``factory.sources.tracks.distance_walked_m`` does (the same bits).
+
+    Args:
+        positions_m: (N, 2) world metres, one row every ``1 / rate_hz`` seconds.
+        rate_hz: the sampling rate.
+    """
+    xy = np.asarray(positions_m, dtype=np.float64).reshape(-1, 2)
+    if len(xy) < 2:
+        return 0.0
+    return float(np.cumsum(np.hypot(*np.diff(xy, axis=0).T))[-1]) / ((len(xy) - 1) / rate_hz)

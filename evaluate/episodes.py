@@ -31,6 +31,7 @@ from typing import Final
 import numpy as np
 from omegaconf import DictConfig
 
+from common.geometry import walking_pace_mps
 from evaluate.metrics import Measure
 from evaluate.policies.base import Policy
 from evaluate.replay import CrowdReplay
@@ -38,7 +39,6 @@ from evaluate.types import CrowdFrame, EpisodeRecord, EpisodeRules, EpisodeSpec,
 from factory.render.humans import gait_phase_rad
 from factory.render.world import HumanPose, World
 from factory.sources.population import PosedTrack, gait_offset_rad
-from factory.sources.tracks import distance_walked_m
 
 AGENT_KEY: Final = "__evaluated_agent__"  # the agent's body key in the World (no sample key has "__")
 
@@ -82,7 +82,7 @@ def build_episodes(
         if ep_cfg.max_episodes is not None and len(episodes) >= ep_cfg.max_episodes:
             break
         duration_s = (len(track) - 1) / ep_cfg.rate_hz
-        mean_speed = float(distance_walked_m(track.positions_m)[-1]) / duration_s
+        mean_speed = walking_pace_mps(track.positions_m, ep_cfg.rate_hz)
         speed = ep_cfg.preferred_speed_mps or mean_speed
         episodes.append(
             EpisodeSpec(

@@ -55,7 +55,7 @@ class PolicyInputs:
         max_range_m: d_max of the training data (``p = d / d_max``).
         pool: downscaling (``mean`` | ``min``), see :func:`train.inputs.downscale_depth`.
         pad_start: early-history windows were padded with the first frame during training.
-        coordinates: ``world`` (the paper), ``ego`` or ``ego_speed`` features and velocity (:mod:`train.inputs`).
+        coordinates: ``world`` (the paper), ``ego``, ``ego_speed`` or ``ego_pace`` features and velocity (:mod:`train.inputs`).
     """
 
     frames: int

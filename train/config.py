@@ -24,7 +24,7 @@ FRAME_NORMS: Final = ("none", "layer")  # train.model.FrameEncoder
 POS_GOAL_HISTORIES: Final = ("all", "last")  # train.model.ModelSpec.pos_goal_history
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")
-COORDINATES: Final = ("world", "ego", "ego_speed")  # train.inputs: the paper's world frame, or the heading frame  # how input frames are downscaled (block mean or block min)
+COORDINATES: Final = ("world", "ego", "ego_speed", "ego_pace")  # train.inputs: the paper's world frame, or the heading frame  # how input frames are downscaled (block mean or block min)
 
 
 @dataclass
@@ -66,7 +66,7 @@ class DataConfig:
     input_height_px: Optional[int] = None
     pool: str = "mean"  # downscaling: mean | min over each block of native pixels
     pad_start: bool = True  # windows also end at t < T-1, padded with the first frame (as the policy does)
-    coordinates: str = "world"  # world: the paper's (x, y, Gx, Gy) and world velocity | ego | ego_speed: train.inputs
+    coordinates: str = "world"  # world: the paper's (x, y, Gx, Gy) and world velocity | ego | ego_speed | ego_pace: train.inputs
     target_steps: int = 1  # the target: mean of the next k velocities (1 = the paper's v_{t+1})
     batch_size: int = 32
     workers: int = 2  # DataLoader worker processes per rank

@@ -55,7 +55,7 @@ class WindowSpec:
         pad_start: windows may end before frame T-1 (padded with frame 0).
         input_hw: (height, width) model input size.
         pool: downscaling, ``mean`` | ``min``.
-        coordinates: ``world`` | ``ego`` | ``ego_speed`` features and targets (:mod:`train.inputs`).
+        coordinates: ``world`` | ``ego`` | ``ego_speed`` | ``ego_pace`` features and targets (:mod:`train.inputs`).
         target_steps: k, the target is the mean of the next k velocities (1 = ``v_{t+1}``).
     """
 

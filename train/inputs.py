@@ -13,6 +13,13 @@ Coordinate systems (``data.coordinates``, stored in checkpoints; :func:`step_fea
   left) and what to do (veer right) are in the same frame, and no absolute map position is given.
 - ``ego_speed``: as ``ego``, with the agent's own speed given instead of being left to be read off
   tiny position steps: ``(|g| / 10 m, cos b, sin b, |v| / 2 m/s)``.
+- ``ego_pace``: as ``ego_speed``, with the walker's *pace* in place of its current speed:
+  ``(|g| / 10 m, cos b, sin b, pace / 2 m/s)``, the same at every step of a trajectory. The pace is its
+  path length over its duration (``factory.sources.tracks.walking_pace_mps``): in training the
+  trajectory's own; closed loop the preferred speed the evaluator gives ORCA, Social Force and
+  constant velocity (``EpisodeSpec.preferred_speed_mps``, the replaced pedestrian's pace). Humans walk
+  at their own pace (BIWI's test walkers: 0.5-2 m/s); a policy that has to guess it from a history that
+  starts at rest arrives at every crossing at another time than the human it replaces.
 
 The target (:func:`velocity_targets`) is ``v_{t+1}`` (the paper), or with ``data.target_steps`` k > 1 the
 mean velocity over the next k steps (``v_{t+1} .. v_{t+k}``, fewer at the end of a trajectory), in the
@@ -23,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import asdict, dataclass
-from typing import Any, Final
+from typing import Any, Final, Optional
 
 import cv2
 import numpy as np
@@ -32,18 +39,22 @@ from common.errors import ConfigError
 
 EGO_GOAL_SCALE_M: Final = 10.0  # ego goal offsets are divided by this (BIWI goals are 2-25 m away)
 SPEED_SCALE_MPS: Final = 2.0  # ego_speed: the agent's speed is divided by this (BIWI walkers: 1.2-1.8 m/s)
-EGO_COORDINATES: Final = ("ego", "ego_speed")  # coordinates whose velocity lives in the heading frame
+EGO_COORDINATES: Final = ("ego", "ego_speed", "ego_pace")  # coordinates whose velocity lives in the heading frame
 
 
 def step_features(coordinates: str, normaliser: PositionNormaliser, xy_m: np.ndarray, heading_rad: np.ndarray,
-                  velocity_mps: np.ndarray, goal_m: np.ndarray) -> np.ndarray:
+                  velocity_mps: np.ndarray, goal_m: np.ndarray, pace_mps: Optional[float] = None) -> np.ndarray:
     """The network's per-step coordinate input, (N, 4) float32, for ``coordinates`` (module docstring).
 
     Args:
-        coordinates: ``world`` | ``ego`` | ``ego_speed``.
+        coordinates: ``world`` | ``ego`` | ``ego_speed`` | ``ego_pace``.
         normaliser: the run's world normalisation (``world`` only).
         xy_m: (N, 2) positions, metres; heading_rad: (N,) headings; velocity_mps: (N, 2) velocities, m/s.
         goal_m: (2,) goal, metres.
+        pace_mps: the walker's pace, m/s (``ego_pace`` only, where it is required).
+
+    Raises:
+        ValueError: ``ego_pace`` without ``pace_mps``.
     """
     if coordinates == "world":
         return normaliser.features(xy_m, goal_m)
@@ -51,7 +62,12 @@ def step_features(coordinates: str, normaliser: PositionNormaliser, xy_m: np.nda
     if coordinates == "ego":
         return features
     distance = np.hypot(features[:, 0], features[:, 1])  # already / EGO_GOAL_SCALE_M
-    speed = np.hypot(*np.asarray(velocity_mps, dtype=np.float64).reshape(-1, 2).T) / SPEED_SCALE_MPS
+    if coordinates == "ego_pace":
+        if pace_mps is None:
+            raise ValueError("ego_pace coordinates need the walker's pace (pace_mps)")
+        speed = np.full(len(distance), float(pace_mps) / SPEED_SCALE_MPS)
+    else:
+        speed = np.hypot(*np.asarray(velocity_mps, dtype=np.float64).reshape(-1, 2).T) / SPEED_SCALE_MPS
     return np.stack([distance, features[:, 2], features[:, 3], speed], axis=1).astype(np.float32)
 
 

@@ -34,7 +34,7 @@ from train.model import DeepSocNav
 def predict_velocity(
     model: DeepSocNav, normaliser: PositionNormaliser, depth_p: np.ndarray, positions_m: np.ndarray,
     goal_m: np.ndarray, headings_rad: Optional[np.ndarray] = None, velocities_mps: Optional[np.ndarray] = None,
-    coordinates: str = "world",
+    coordinates: str = "world", pace_mps: Optional[float] = None,
 ) -> np.ndarray:
     """One forward pass on a (possibly short) history.
 
@@ -49,6 +49,7 @@ def predict_velocity(
         velocities_mps: (K, 2) the agent's velocities at those frames, m/s; needed by ``ego_speed``.
         coordinates: the checkpoint's (:mod:`train.inputs`); ``ego*`` predictions are turned from the last
             heading's frame back to the world frame.
+        pace_mps: the walker's pace, m/s; needed by ``ego_pace``.
 
     Returns:
         (2,) float32 velocity, world frame, m/s.
@@ -67,7 +68,8 @@ def predict_velocity(
     idx = np.concatenate([np.zeros(frames - k, dtype=np.int64), np.arange(k)])
     device = next(model.parameters()).device
     depth = torch.from_numpy(depth_p[idx]).unsqueeze(0).to(device)
-    features = step_features(coordinates, normaliser, positions_m[idx], headings[idx], velocities[idx], np.asarray(goal_m))
+    features = step_features(coordinates, normaliser, positions_m[idx], headings[idx], velocities[idx], np.asarray(goal_m),
+                             pace_mps)
     velocity = model(depth, torch.from_numpy(features).unsqueeze(0).to(device))["velocity"][0].float().cpu().numpy()
     if coordinates in EGO_COORDINATES:
         velocity = rotate(velocity.astype(np.float64), float(headings[-1]))
@@ -113,7 +115,8 @@ class DeepSocNavPolicy:
         self._velocity.clear()
 
     def step(self, depth_p: np.ndarray, position_m: np.ndarray, goal_m: np.ndarray,
-             heading_rad: Optional[float] = None, velocity_mps: Optional[np.ndarray] = None) -> np.ndarray:
+             heading_rad: Optional[float] = None, velocity_mps: Optional[np.ndarray] = None,
+             pace_mps: Optional[float] = None) -> np.ndarray:
         """Add one observation and return the velocity to take next.
 
         Args:
@@ -122,21 +125,25 @@ class DeepSocNavPolicy:
             goal_m: (2,) goal, metres.
             heading_rad: the camera's direction, counter-clockwise from +x; needed by ``ego*`` checkpoints.
             velocity_mps: (2,) the agent's current velocity, m/s; needed by ``ego_speed`` checkpoints.
+            pace_mps: the pace to keep, m/s (the evaluator's preferred speed); needed by ``ego_pace`` checkpoints.
 
         Returns:
             (2,) float32 velocity, world frame, m/s.
 
         Raises:
-            ValueError: an ``ego*`` checkpoint without ``heading_rad``, ``ego_speed`` without ``velocity_mps``.
+            ValueError: an ``ego*`` checkpoint without ``heading_rad``, ``ego_speed`` without ``velocity_mps``,
+                ``ego_pace`` without ``pace_mps``.
         """
         coordinates = self.inputs.coordinates
         if coordinates in EGO_COORDINATES and heading_rad is None:
             raise ValueError(f"this checkpoint takes {coordinates} coordinates: pass heading_rad")
         if coordinates == "ego_speed" and velocity_mps is None:
             raise ValueError("this checkpoint takes ego_speed coordinates: pass velocity_mps")
+        if coordinates == "ego_pace" and pace_mps is None:
+            raise ValueError("this checkpoint takes ego_pace coordinates: pass pace_mps")
         self._depth.append(np.asarray(depth_p, dtype=np.float32))
         self._xy.append(np.asarray(position_m, dtype=np.float64))
         self._heading.append(0.0 if heading_rad is None else float(heading_rad))
         self._velocity.append(np.zeros(2) if velocity_mps is None else np.asarray(velocity_mps, dtype=np.float64))
         return predict_velocity(self.model, self.normaliser, np.stack(self._depth), np.stack(self._xy), goal_m,
-                                np.array(self._heading), np.stack(self._velocity), coordinates)
+                                np.array(self._heading), np.stack(self._velocity), coordinates, pace_mps)

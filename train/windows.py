@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from common.geometry import walking_pace_mps
 from factory.dataset.samples import SampleMeta, Trajectory
 from train.inputs import PositionNormaliser, input_depth, step_features, velocity_targets
 
@@ -89,7 +90,8 @@ def arrays_from_input_depth(
     xy = np.stack([meta.x_m, meta.y_m], axis=-1)
     velocity = np.stack([meta.vx_mps, meta.vy_mps], axis=-1)
     heading = np.asarray(meta.heading_rad, dtype=np.float64)
-    features = step_features(coordinates, normaliser, xy, heading, velocity, np.asarray(meta.goal_m))
+    features = step_features(coordinates, normaliser, xy, heading, velocity, np.asarray(meta.goal_m),
+                             walking_pace_mps(xy, meta.rate_hz))
     targets = velocity_targets(coordinates, velocity, heading, target_steps)
     world_targets = targets if coordinates == "world" else velocity_targets("world", velocity, heading, target_steps)
     change = np.hypot(*(world_targets.astype(np.float64) - velocity).T)  # the norm is the same in any frame

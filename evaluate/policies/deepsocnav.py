@@ -80,7 +80,9 @@ class DeepSocNavAgent(Policy):
         if obs.depth_m is None:
             raise RuntimeError(f"{self.label}: no depth frame in the observation")
         depth_p = self.model.prepare_depth(depth_to_mm(obs.depth_m, self.max_range_m))
-        return np.asarray(self.model.step(depth_p, obs.position_m, obs.goal_m, obs.heading_rad, obs.velocity_mps), dtype=np.float64)
+        pace = self.episode.preferred_speed_mps  # ego_pace checkpoints keep it, as ORCA, SFM and cv do
+        return np.asarray(self.model.step(depth_p, obs.position_m, obs.goal_m, obs.heading_rad, obs.velocity_mps, pace),
+                          dtype=np.float64)
 
 
 def check_camera(inputs: PolicyInputs, camera: CameraSpec, checkpoint: str | Path) -> None:

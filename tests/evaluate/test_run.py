@@ -14,7 +14,8 @@ from evaluate.config import checkpoints
 from evaluate.evaluation import policy_entries, run_evaluation
 
 
-def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames: int = 3, seen=()) -> Path:
+def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames: int = 3, seen=(),
+                    coordinates: str = "world") -> Path:
     """An untrained DeepSocNav checkpoint in the trainer's format (random weights, tiny network) that
     records ``seen`` as the datasets it trained on (None: a version-1 file, unknown)."""
     import torch
@@ -32,7 +33,7 @@ def tiny_checkpoint(path: Path, width_px: int = 64, height_px: int = 48, frames:
     )
     inputs = PolicyInputs(frames=frames, input_height_px=spec.in_height_px, input_width_px=spec.in_width_px,
                           native_height_px=height_px, native_width_px=width_px, max_range_m=7.0, pool="mean",
-                          pad_start=True, coordinates="world")
+                          pad_start=True, coordinates=coordinates)
     save_checkpoint(path, Checkpoint(model_spec=spec, model=DeepSocNav(spec).state_dict(), inputs=inputs,
                                      normaliser=PositionNormaliser(-12.0, 16.0, -12.0, 22.0), config={}, manifests={},
                                      seen=seen))
@@ -134,6 +135,20 @@ def test_deepsocnav_checkpoints_make_an_ablation_table(evaluate_cfg, datasets_ro
     for label in ("deepsocnav[full]", "deepsocnav[noAux]"):
         record = next(r for r in result.records if r.policy == label)
         assert len(record.positions_m) > 1 and record.end in ("timeout", "arrived", "passed")
+
+
+def test_an_ego_pace_checkpoint_is_given_the_pace_the_baselines_get(evaluate_cfg, tmp_path, monkeypatch) -> None:
+    from train.policy import DeepSocNavPolicy
+
+    paces: list[float] = []
+    step = DeepSocNavPolicy.step
+    monkeypatch.setattr(DeepSocNavPolicy, "step", lambda self, *a, **k: paces.append(a[5]) or step(self, *a, **k))
+    paced = tiny_checkpoint(tmp_path / "egoPace" / "checkpoints" / "policy.pt", coordinates="ego_pace")
+    cfg = evaluate_cfg("datasets.names=[eth-real]", "episodes.max_episodes=1", "episodes.time_limit_factor=0.2",
+                       "policies=[deepsocnav]", f"checkpoint={paced}", "report.videos=0", "report.plots=false")
+    result = run_evaluation(cfg, tmp_path / "report")
+    assert len(result.records) == 1 and len(paces) == len(result.records[0].positions_m) - 1 > 0
+    assert set(paces) == {result.episodes[0].preferred_speed_mps}  # cv's, ORCA's and SFM's speed
 
 
 def test_a_multirun_dir_stands_for_its_policy_checkpoints(evaluate_cfg, tmp_path) -> None:

@@ -165,6 +165,12 @@ def test_an_ego_policy_feeds_ego_features_and_answers_in_the_world_frame(tmp_pat
     with pytest.raises(ValueError, match="velocity_mps"):
         speedy.step(frame, xy, goal, heading)
     assert speedy.step(frame, xy, goal, heading, np.array([1.0, 0.5])).shape == (2,)
+    save_checkpoint(path, replace(_record(model), inputs=replace(INPUTS, coordinates="ego_pace")))
+    paced = DeepSocNavPolicy.load(path)
+    with pytest.raises(ValueError, match="pace_mps"):
+        paced.step(frame, xy, goal, heading)
+    slow, fast = (DeepSocNavPolicy.load(path).step(frame, xy, goal, heading, pace_mps=pace) for pace in (0.5, 1.8))
+    assert not np.allclose(slow, fast)  # the pace enters the network
 
 
 def test_ego_features_are_the_goal_seen_from_the_agent() -> None:

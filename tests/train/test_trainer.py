@@ -137,6 +137,12 @@ def test_the_second_variant_trains_with_speed_inputs_and_targets_ahead(train_cfg
     assert ckpt.inputs.coordinates == "ego_speed" and ckpt.config["data"]["target_steps"] == 5
 
 
+def test_the_pace_variant_trains_on_each_trajectorys_own_pace(train_cfg) -> None:
+    report = train(train_cfg("experiment=egoPace", "stages.pretrain.enabled=false"))
+    ckpt = read_checkpoint(report.policy_path)
+    assert ckpt.inputs.coordinates == "ego_pace" and ckpt.config["loss"]["keyframe_mps"] == 0.02
+
+
 def test_the_third_variant_trains_reactive_in_the_heading_frame(train_cfg) -> None:
     report = train(train_cfg("experiment=egoT1", "stages.pretrain.enabled=false"))
     ckpt = read_checkpoint(report.policy_path)

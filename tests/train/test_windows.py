@@ -227,3 +227,18 @@ def test_schema_1_shards_give_the_same_windows(tiny_root: Path, tmp_path: Path) 
         assert frames_a == frames_b
         np.testing.assert_array_equal(depth_a, depth_b)
         np.testing.assert_array_equal(vel_a, vel_b)
+
+
+def test_ego_pace_arrays_carry_the_trajectorys_own_pace() -> None:
+    from factory.dataset.samples import decode_sample
+    from tests.train.conftest import trajectory
+    from train.windows import arrays_from_input_depth
+
+    key, payloads = trajectory("real", "train", 3, 12, 0)
+    traj = decode_sample({"__key__": key, **payloads})
+    p = np.zeros((12, 6, 8), np.float32)
+    paced = arrays_from_input_depth(traj.meta, p, PositionNormaliser(-10, 10, -10, 10), "ego_pace", 1)
+    np.testing.assert_allclose(paced.features[:, 3], np.hypot(0.1, 0.05) * 10 / 2, rtol=1e-6)  # 1.118 m/s / 2
+    speed = arrays_from_input_depth(traj.meta, p, PositionNormaliser(-10, 10, -10, 10), "ego_speed", 1)
+    np.testing.assert_allclose(paced.features[:, :3], speed.features[:, :3])
+    np.testing.assert_array_equal(paced.targets_mps, speed.targets_mps)  # the same heading-frame target
