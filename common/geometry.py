@@ -19,18 +19,29 @@ def polyline_length_m(xy_m: ArrayLike) -> float:
     return float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0
 
 
+def distance_walked_m(positions_m: ArrayLike) -> np.ndarray:
+    """Cumulative path length along a polyline (drives the gait phase).
+
+    Args:
+        positions_m: (N, 2) float world metres.
+
+    Returns:
+        (N,) float64 metres, 0 at the first sample, non-decreasing.
+    """
+    positions_m = np.asarray(positions_m, dtype=np.float64).reshape(-1, 2)
+    steps = np.hypot(*np.diff(positions_m, axis=0).T)
+    return np.concatenate([[0.0], np.cumsum(steps)])[: len(positions_m)]
+
+
 def walking_pace_mps(positions_m: ArrayLike, rate_hz: float) -> float:
     """A walker's pace: its path length over its duration, m/s (0 for fewer than two samples).
 
     The speed the evaluator gives its model-based policies as preferred (``EpisodeSpec.preferred_speed_mps``)
-    and, closed loop and in training, ``ego_pace`` DeepSocNav checkpoints (``train.inputs``). The path
-    length is accumulated step by step, as ``factory.sources.tracks.distance_walked_m`` does (the same bits).
+    and, closed loop and in training, ``ego_pace`` DeepSocNav checkpoints (``train.inputs``).
 
     Args:
         positions_m: (N, 2) world metres, one row every ``1 / rate_hz`` seconds.
         rate_hz: the sampling rate.
     """
-    xy = np.asarray(positions_m, dtype=np.float64).reshape(-1, 2)
-    if len(xy) < 2:
-        return 0.0
-    return float(np.cumsum(np.hypot(*np.diff(xy, axis=0).T))[-1]) / ((len(xy) - 1) / rate_hz)
+    walked = distance_walked_m(positions_m)
+    return float(walked[-1]) / ((len(walked) - 1) / rate_hz) if len(walked) > 1 else 0.0

@@ -15,7 +15,7 @@ Coordinate systems (``data.coordinates``, stored in checkpoints; :func:`step_fea
   tiny position steps: ``(|g| / 10 m, cos b, sin b, |v| / 2 m/s)``.
 - ``ego_pace``: as ``ego_speed``, with the walker's *pace* in place of its current speed:
   ``(|g| / 10 m, cos b, sin b, pace / 2 m/s)``, the same at every step of a trajectory. The pace is its
-  path length over its duration (``factory.sources.tracks.walking_pace_mps``): in training the
+  path length over its duration (``common.geometry.walking_pace_mps``): in training the
   trajectory's own; closed loop the preferred speed the evaluator gives ORCA, Social Force and
   constant velocity (``EpisodeSpec.preferred_speed_mps``, the replaced pedestrian's pace). Humans walk
   at their own pace (BIWI's test walkers: 0.5-2 m/s); a policy that has to guess it from a history that

@@ -12,9 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from common.geometry import distance_walked_m
 from common.hashing import unit_hash
 from factory.render.humans import HumansConfig, gait_phase_rad
-from factory.sources.tracks import Track, distance_walked_m, headings_rad
+from factory.sources.tracks import Track, headings_rad
 
 
 @dataclass(frozen=True)

@@ -2,8 +2,8 @@
 
 A :class:`Track` holds one pedestrian's raw observations (dataset rate); :func:`resample`
 turns it into the factory's fixed-rate grid (default 10 Hz), by interpolation only.
-:func:`headings_rad` and :func:`distance_walked_m` give what the animated bodies need (yaw and
-gait phase).
+:func:`headings_rad` gives what the animated bodies need for their yaw (their gait phase comes from
+``common.geometry.distance_walked_m``).
 """
 
 from __future__ import annotations
@@ -171,15 +171,3 @@ def headings_rad(velocities_mps: np.ndarray, standing_speed_mps: float) -> np.nd
     return raw[last_moving]
 
 
-def distance_walked_m(positions_m: np.ndarray) -> np.ndarray:
-    """Cumulative path length along a polyline (drives the gait phase).
-
-    Args:
-        positions_m: (N, 2) float world metres.
-
-    Returns:
-        (N,) float64 metres, 0 at the first sample, non-decreasing.
-    """
-    positions_m = np.asarray(positions_m, dtype=np.float64).reshape(-1, 2)
-    steps = np.hypot(*np.diff(positions_m, axis=0).T)
-    return np.concatenate([[0.0], np.cumsum(steps)])[: len(positions_m)]

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from common.geometry import walking_pace_mps
-from factory.sources.tracks import distance_walked_m
+from common.geometry import distance_walked_m, walking_pace_mps
 from train.inputs import PositionNormaliser, step_features, velocity_targets
 
 NORMALISER = PositionNormaliser(-10.0, 10.0, -10.0, 10.0)

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from common.geometry import distance_walked_m
 from factory.sources.registry import load_scene_tracks
 from factory.sources.tracks import (
     Track,
     TrackSet,
-    distance_walked_m,
     finite_difference_velocities,
     grid_frames,
     headings_rad,
