@@ -21,6 +21,7 @@ from common.errors import ConfigError
 
 FRAME_ACTIVATIONS: Final = ("relu", "leaky_relu")  # train.model.activation's names
 FRAME_NORMS: Final = ("none", "layer")  # train.model.FrameEncoder
+VIEWS: Final = ("depth", "blank")  # train.model.DeepSocNav: the depth frames, or a constant in their place
 POS_GOAL_HISTORIES: Final = ("all", "last")  # train.model.ModelSpec.pos_goal_history
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")
@@ -54,6 +55,9 @@ class ModelConfig:
     # The frame embedding's last step: none (the activation, as every layer) | layer (a LayerNorm instead of
     # the last activation: no unit of it can die; experiment=egoKeyframeNorm).
     frame_norm: str = "none"
+    # What the frame encoder is fed: depth (the views) | blank (every frame replaced by zeros, in training and
+    # closed loop alike: the control that measures what the views are worth; experiment=egoPaceBlind).
+    views: str = "depth"
 
 
 @dataclass
@@ -175,6 +179,7 @@ def _validate_model(m: Any) -> None:
            f"must be one of {'|'.join(FRAME_ACTIVATIONS)}, got {m.frame_activation!r}")
     _check(m.frame_norm in FRAME_NORMS, "model.frame_norm", f"must be one of {'|'.join(FRAME_NORMS)}, got "
                                                             f"{m.frame_norm!r}")
+    _check(m.views in VIEWS, "model.views", f"must be one of {'|'.join(VIEWS)}, got {m.views!r}")
     _check(m.pos_goal_history in POS_GOAL_HISTORIES, "model.pos_goal_history",
            f"must be one of {'|'.join(POS_GOAL_HISTORIES)}, got {m.pos_goal_history!r}")
 

@@ -55,6 +55,8 @@ class ModelSpec:
             frame, so no unit can stop firing for good and a view's constant part cannot swamp the LSTM).
         pos_goal_history: ``all`` steps' position/goal features enter the LSTM (the paper), or only the
             ``last`` step's (earlier steps zeroed): past motion can then be read from the views alone.
+        views: what the frame encoder is fed: ``depth`` | ``blank`` (zeros in place of every frame, so the
+            network has the same parameters and compute but cannot see: the control for what the views add).
     """
 
     frames: int
@@ -74,6 +76,7 @@ class ModelSpec:
     frame_activation: str
     pos_goal_history: str
     frame_norm: str = "none"
+    views: str = "depth"
 
     @classmethod
     def from_config(cls, model_cfg: Any, frames: int, in_hw: tuple[int, int]) -> ModelSpec:
@@ -87,7 +90,7 @@ class ModelSpec:
             lstm_layers=int(model_cfg.lstm_layers), velocity_mlp=tup("velocity_mlp"),
             depth_head=bool(model_cfg.depth_head), decoder_channels=tup("decoder_channels"),
             frame_activation=str(model_cfg.frame_activation), pos_goal_history=str(model_cfg.pos_goal_history),
-            frame_norm=str(model_cfg.frame_norm),
+            frame_norm=str(model_cfg.frame_norm), views=str(model_cfg.views),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -96,7 +99,7 @@ class ModelSpec:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ModelSpec:
         values = {"frame_activation": "relu", "pos_goal_history": "all", "frame_norm": "none",
-                  **values}  # checkpoints from before them
+                  "views": "depth", **values}  # checkpoints from before them
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
@@ -285,7 +288,7 @@ class DeepSocNav(nn.Module):
             frames: (B, T', H, W) normalised depth ``p`` of each window, oldest first (T' may differ
                 from T); or, with ``index``, (U, H, W) distinct frames shared by the windows.
             pos_goal: (B, T', 4) normalised (x, y, Gx, Gy) per step (with ``pos_goal_history=last`` all but the
-                last step are replaced by zeros).
+                last step are replaced by zeros). With ``views=blank`` ``frames`` are replaced by zeros.
             index: None, or (B, T') int64: step ``s`` of window ``b`` is ``frames[index[b, s]]``.
 
         Returns:
@@ -295,6 +298,8 @@ class DeepSocNav(nn.Module):
         h, w = frames.shape[-2:]
         if self.spec.pos_goal_history == "last" and t > 1:
             pos_goal = torch.cat([torch.zeros_like(pos_goal[:, :-1]), pos_goal[:, -1:]], dim=1)
+        if self.spec.views == "blank":
+            frames = torch.zeros_like(frames)
         embedded = self.frame_encoder(frames.reshape(-1, 1, h, w))
         per_step = embedded.view(b, t, -1) if index is None else embedded[index]
         steps = torch.cat([per_step, self.pos_encoder(pos_goal)], dim=-1)

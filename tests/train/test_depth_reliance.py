@@ -103,3 +103,26 @@ def test_a_layer_normalised_frame_embedding_trains_reloads_and_is_measured(train
     assert type(ckpt.model_spec).from_dict(spec).frame_norm == "none"  # checkpoints from before it
     with pytest.raises(ConfigError, match="model.frame_norm"):
         validate_train_config(train_cfg("model.frame_norm=batch"))
+
+
+
+def _velocity(ckpt: Checkpoint, frames: torch.Tensor, pos_goal: torch.Tensor) -> torch.Tensor:
+    with torch.no_grad():
+        return ckpt.build_model().eval()(frames, pos_goal)["velocity"]
+
+
+def test_a_policy_trained_on_blank_views_cannot_see_and_reloads_blind(train_cfg, tmp_path: Path) -> None:
+    blind = _trained(train_cfg, "experiment=egoPaceBlind")
+    seeing = _trained(train_cfg, "experiment=egoPace", f"out_dir={tmp_path / 'seeing'}")
+    spec = blind.model_spec
+    assert spec.views == "blank" and spec.to_dict()["views"] == "blank" and seeing.model_spec.views == "depth"
+    shape = (3, spec.frames, spec.in_height_px, spec.in_width_px)
+    dark, lit, pos_goal = torch.zeros(shape), torch.rand(shape), torch.rand(3, spec.frames, 4)
+    torch.testing.assert_close(_velocity(blind, lit, pos_goal), _velocity(blind, dark, pos_goal), rtol=0, atol=0)
+    assert not torch.equal(_velocity(seeing, lit, pos_goal), _velocity(seeing, dark, pos_goal))
+    assert depth_reliance(blind).velocity_change_mps == 0.0
+    values = spec.to_dict()
+    del values["views"]
+    assert type(spec).from_dict(values).views == "depth"  # checkpoints from before it
+    with pytest.raises(ConfigError, match="model.views"):
+        validate_train_config(train_cfg("model.views=none"))
