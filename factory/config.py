@@ -174,6 +174,12 @@ class SyntheticConfig:
     replan_after_s: float = 2.0  # an agent that moved less than replan_progress_m in this long replans
     replan_progress_m: float = 0.5
     contact_tolerance_m: float = 0.005  # a step ending closer than 2 radius - this (and closer) is held
+    # Pushes (DART-style noise in the simulation, so the data shows walkers recovering): each agent is pushed
+    # on average once every push_every_s (0 = never): for push_duration_s its preferred velocity is turned by
+    # U(1/2, 1) x push_angle_deg, left or right, and ORCA, the obstacles and the contact guard act as always.
+    push_every_s: float = 0.0
+    push_duration_s: float = 0.5
+    push_angle_deg: float = 60.0
     orca: OrcaParams = field(default_factory=OrcaParams)
 
 

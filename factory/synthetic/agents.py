@@ -73,6 +73,9 @@ def population_spec(syn: SyntheticConfig, rate_hz: float) -> PopulationSpec:
         replan_progress_m=syn.replan_progress_m,
         contact_tolerance_m=syn.contact_tolerance_m,
         radius_m=syn.orca.radius_m,
+        push_every_s=syn.push_every_s,
+        push_duration_s=syn.push_duration_s,
+        push_angle_deg=syn.push_angle_deg,
     )
     check_population_spec(spec)
     return spec

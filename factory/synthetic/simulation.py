@@ -11,7 +11,8 @@ goal (outcome ``"goal"``) or ``timeout_s`` after it appeared (``"timeout"``).
 
 Each frame: new agents appear in free slots (so at most ``target_agents`` are present at any
 frame: the slot of an agent ending at a frame is filled at the next one), agents at their goal
-or timeout end, stuck agents replan, ORCA chooses velocities for the step of ``dt_s`` to the
+or timeout end, stuck agents replan, agents being pushed have their preferred velocity turned
+(``push_every_s``; off by default), ORCA chooses velocities for the step of ``dt_s`` to the
 next frame, a step that would end in contact is held (:meth:`CrowdSimulation._hold_contacts`),
 and everyone moves and is recorded. Everything random comes from the ``rng`` passed in and the ORCA simulator's
 seeded noise, so the same inputs give the same tracks, bit for bit.
@@ -53,6 +54,7 @@ from factory.synthetic.spec import GOAL, TIMEOUT, AgentRecord, PopulationSpec, R
 log = logging.getLogger(__name__)
 
 LANE_APART_M: Final = 1e5  # lanes are this far apart along a third axis in KD-trees: never neighbours
+PUSH_STREAM: Final = 0x9057  # pushes draw from their own generator: without pushes nothing else changes
 LANE_CROWDS: Final = 4  # fewer lanes than ``lanes`` if one would get fewer than 4 x target_agents agents
 
 
@@ -111,9 +113,11 @@ class _Active:
     target_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # the waypoint headed for
     goal: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     anchor: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  # position at the last check
+    push_left: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # frames of the push to go
+    push_turn: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the push's turn, radians
 
     _ROWS = ("lane", "spawned", "targets", "last_target", "anchor_frame", "speed", "pos", "vel", "target_xy",
-             "goal", "anchor")
+             "goal", "anchor", "push_left", "push_turn")
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -124,7 +128,7 @@ class _Active:
         vel = preferred_velocities(path[:1], path[target][None], speed)[0]  # appears already walking
         self.ids.append(ped_id)
         self.followers.append(follower)
-        row = (lane, frame, target, len(path) - 1, frame, speed, path[0], vel, path[target], path[-1], path[0])
+        row = (lane, frame, target, len(path) - 1, frame, speed, path[0], vel, path[target], path[-1], path[0], 0, 0.0)
         for name, value in zip(self._ROWS, row):
             column = getattr(self, name)
             setattr(self, name, np.concatenate([column, np.asarray(value, column.dtype)[None]]))
@@ -170,6 +174,7 @@ class CrowdSimulation:
         full_lanes = spec.trajectories // (LANE_CROWDS * spec.target_agents)
         self.lanes = 1 if self.replayed else max(1, min(spec.lanes, full_lanes))
         self.orca = OrcaSimulator(params, scene_obstacles(obstacles, planner.bounds_m), seed=noise_seed)
+        self._push_rng = np.random.default_rng([noise_seed, PUSH_STREAM]) if spec.push_probability > 0 else None
         self._body_blocked = body_blocked(obstacles, params.radius_m)
         quota = np.full(self.lanes, spec.trajectories // self.lanes)
         quota[: spec.trajectories % self.lanes] += 1
@@ -266,7 +271,7 @@ class CrowdSimulation:
             return
         step_s = self.spec.dt_s
         self._replan_stuck(frame)
-        pref = preferred_velocities(active.pos, self._advance_targets(), active.speed, step_s)
+        pref = self._push(preferred_velocities(active.pos, self._advance_targets(), active.speed, step_s))
         real_pos, real_vel = self._replayed_at(frame)
         n, r = len(active), len(real_pos)
         started = time.perf_counter()
@@ -278,6 +283,28 @@ class CrowdSimulation:
         self.summary.orca_s += time.perf_counter() - started
         self.summary.orca_steps += 1
         active.vel = self._hold_contacts(vel, frame + 1)
+
+    def _push(self, pref: np.ndarray) -> np.ndarray:
+        """``pref`` (A, 2) with the pushed agents' preferred velocities turned (PopulationSpec.push_every_s)."""
+        if self._push_rng is None:
+            return pref
+        active, spec, rng = self._active, self.spec, self._push_rng
+        start = (active.push_left == 0) & (rng.uniform(size=len(active)) < spec.push_probability)
+        started = int(start.sum())
+        if started:
+            turn = np.deg2rad(spec.push_angle_deg) * rng.uniform(0.5, 1.0, started)
+            active.push_turn[start] = np.where(rng.uniform(size=started) < 0.5, -turn, turn)
+            active.push_left[start] = spec.push_frames
+            self.summary.pushes += started
+        pushed = active.push_left > 0
+        if not pushed.any():
+            return pref
+        c, s = np.cos(active.push_turn[pushed]), np.sin(active.push_turn[pushed])
+        x, y = pref[pushed, 0], pref[pushed, 1]
+        pref = pref.copy()
+        pref[pushed] = np.stack([c * x - s * y, s * x + c * y], axis=1)
+        active.push_left[pushed] -= 1
+        return pref
 
     def _replan_stuck(self, frame: int) -> None:
         """New global paths for agents that made less than ``replan_progress_m`` since the last check."""

@@ -70,6 +70,13 @@ class PopulationSpec:
             another agent or a replayed pedestrian, and closer than before, is cancelled for it
             (ORCA's infeasible fallback can let agents overlap), metres.
         radius_m: body radius of agents and replayed pedestrians, metres.
+        push_every_s: mean time between two pushes of one agent, seconds (0: never pushed). A push turns
+            the agent's preferred velocity by ``U(1/2, 1) * push_angle_deg`` to the left or right for
+            ``push_duration_s``; ORCA then steers as always, so a push never walks anyone into an obstacle
+            or another agent (DART-style noise: the recorded tracks show walkers leaving their line and
+            coming back to it).
+        push_duration_s: how long a push lasts, seconds.
+        push_angle_deg: the largest turn of a push, degrees.
     """
 
     trajectories: int
@@ -88,6 +95,18 @@ class PopulationSpec:
     replan_progress_m: float
     contact_tolerance_m: float
     radius_m: float
+    push_every_s: float = 0.0
+    push_duration_s: float = 0.5
+    push_angle_deg: float = 60.0
+
+    @property
+    def push_probability(self) -> float:
+        """Chance that an agent not being pushed starts a push at a frame (0 without pushes)."""
+        return 0.0 if self.push_every_s == 0 else -math.expm1(-self.dt_s / self.push_every_s)
+
+    @property
+    def push_frames(self) -> int:
+        return max(1, round(self.push_duration_s / self.dt_s))
 
     @property
     def timeout_frames(self) -> int:
@@ -174,6 +193,7 @@ class SimulationSummary:
             pedestrian at any frame (inf without replay).
         replans: global paths planned again for stuck agents.
         held: agent-steps cancelled by the contact guard.
+        pushes: pushes started (``PopulationSpec.push_every_s``).
         plan_s, orca_s, wall_s: seconds spent sampling and planning, in ORCA, and in total.
 
     Distances are centre to centre, over every recorded frame, between agents of one lane.
@@ -187,6 +207,7 @@ class SimulationSummary:
     orca_steps: int = 0
     replans: int = 0
     held: int = 0
+    pushes: int = 0
     min_agent_distance_m: float = math.inf
     min_replayed_distance_m: float = math.inf
     plan_s: float = 0.0
@@ -197,7 +218,7 @@ class SimulationSummary:
         return (
             f"{self.agents} agents ({self.reached_goal} reached the goal, {self.timed_out} timed out), "
             f"{self.frames} frames, {self.agent_frames} agent-frames, {self.orca_steps} ORCA steps, "
-            f"{self.replans} replans, {self.held} held steps in {self.wall_s:.1f} s "
+            f"{self.replans} replans, {self.held} held steps, {self.pushes} pushes in {self.wall_s:.1f} s "
             f"(planning {self.plan_s:.1f} s, ORCA {self.orca_s:.1f} s); min distance between agents "
             f"{self.min_agent_distance_m:.3f} m, to replayed pedestrians {self.min_replayed_distance_m:.3f} m"
         )
@@ -220,6 +241,9 @@ def check_population_spec(spec: PopulationSpec, key_prefix: str = "synthetic") -
         (s.replan_progress_m >= 0, "replan_progress_m", ">= 0", s.replan_progress_m),
         (0 <= s.contact_tolerance_m < 2 * s.radius_m, "contact_tolerance_m", "in [0, 2 * orca.radius_m)",
          s.contact_tolerance_m),
+        (s.push_every_s >= 0, "push_every_s", ">= 0 (0 = no pushes)", s.push_every_s),
+        (s.push_duration_s > 0, "push_duration_s", "> 0", s.push_duration_s),
+        (0 <= s.push_angle_deg <= 180, "push_angle_deg", "in [0, 180]", s.push_angle_deg),
         (speeds.std_mps >= 0, "speed_std_mps", ">= 0", speeds.std_mps),
         (0 < speeds.min_mps <= speeds.max_mps, "speed_min_mps", f"in (0, speed_max_mps = {speeds.max_mps}]",
          speeds.min_mps),

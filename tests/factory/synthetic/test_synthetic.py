@@ -196,6 +196,42 @@ def test_same_seed_same_tracks_and_the_seed_matters(scenes) -> None:
     assert a.shape != c.shape or not np.array_equal(a, c)
 
 
+
+def _turn_rates(records, dt_s: float) -> np.ndarray:
+    """|heading change| per frame of every agent's velocity, radians (frames at speed > 0.3 m/s)."""
+    rates = []
+    for r in records:
+        v = np.diff(r.positions_m, axis=0) / dt_s
+        fast = np.hypot(*v.T) > 0.3
+        heading = np.unwrap(np.arctan2(v[:, 1], v[:, 0]))
+        rates.append(np.abs(np.diff(heading))[fast[1:] & fast[:-1]])
+    return np.concatenate(rates)
+
+
+def test_pushes_turn_walkers_off_their_line_reproducibly_and_safely(scenes) -> None:
+    """synthetic.push_every_s: walkers leave their line now and then, the same way for the same seed, and
+    still never enter an obstacle or overlap; without it nothing changes (the generator is separate)."""
+    plain, plain_summary = simulate(config("hotel", "synthetic.trajectories=60"), scenes["hotel"])
+    again, _ = simulate(config("hotel", "synthetic.trajectories=60", "synthetic.push_every_s=0"), scenes["hotel"])
+    assert all(np.array_equal(a.positions_m, b.positions_m) for a, b in zip(plain, again)) and plain_summary.pushes == 0
+    cfg = config("hotel", "synthetic.trajectories=60", "synthetic.push_every_s=2.0")
+    pushed, summary = simulate(cfg, scenes["hotel"])
+    repeat, _ = simulate(cfg, scenes["hotel"])
+    assert all(np.array_equal(a.positions_m, b.positions_m) for a, b in zip(pushed, repeat))
+    agent_s = summary.agent_frames / cfg.rate_hz
+    assert 0.5 * agent_s / 2.0 < summary.pushes < 1.5 * agent_s / 2.0, (summary.pushes, agent_s)
+    dt_s = 1.0 / cfg.rate_hz
+    sharp = np.deg2rad(10.0)  # a push turns by 30-60 degrees over a few frames; ORCA's own turns are gentler
+    assert (_turn_rates(pushed, dt_s) > sharp).mean() > 3 * (_turn_rates(plain, dt_s) > sharp).mean()
+    assert sum(r.outcome == "goal" for r in pushed) >= 0.95 * len(pushed), "pushed walkers still get home"
+    _, xy = flat(pushed)
+    assert shapely.distance(blocked_union(scenes["hotel"]), shapely.points(xy)).min() >= cfg.synthetic.orca.radius_m - 1e-3
+    frames, _ = flat(pushed)
+    assert min_pair_distance(frames, xy, 2 * cfg.synthetic.orca.radius_m - CONTACT_SLACK_M)[1] == 0
+    for key, value in (("push_every_s", -1), ("push_duration_s", 0), ("push_angle_deg", 200)):
+        with pytest.raises(ConfigError, match=f"synthetic.{key}"):
+            simulate(config("hotel", f"synthetic.{key}={value}"), scenes["hotel"])
+
 def test_posed_tracks_are_stored_like_real_ones(scenes) -> None:
     cfg = config("hotel", "synthetic.trajectories=20", "test_fraction=0.3")
     posed = population(cfg, scenes["hotel"])
