@@ -58,6 +58,9 @@ class ModelConfig:
     # What the frame encoder is fed: depth (the views) | blank (every frame replaced by zeros, in training and
     # closed loop alike: the control that measures what the views are worth; experiment=egoPaceBlind).
     views: str = "depth"
+    # In training only, the probability that a window's position/goal features are all zeroed, so that its
+    # velocity has to be read from the views (0 = never; closed loop never drops): experiment=egoPacePushedDrop.
+    pos_goal_dropout: float = 0.0
 
 
 @dataclass
@@ -180,6 +183,8 @@ def _validate_model(m: Any) -> None:
     _check(m.frame_norm in FRAME_NORMS, "model.frame_norm", f"must be one of {'|'.join(FRAME_NORMS)}, got "
                                                             f"{m.frame_norm!r}")
     _check(m.views in VIEWS, "model.views", f"must be one of {'|'.join(VIEWS)}, got {m.views!r}")
+    _check(0.0 <= m.pos_goal_dropout < 1.0, "model.pos_goal_dropout",
+           f"must be a probability in [0, 1), got {m.pos_goal_dropout}")
     _check(m.pos_goal_history in POS_GOAL_HISTORIES, "model.pos_goal_history",
            f"must be one of {'|'.join(POS_GOAL_HISTORIES)}, got {m.pos_goal_history!r}")
 

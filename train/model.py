@@ -57,6 +57,9 @@ class ModelSpec:
             ``last`` step's (earlier steps zeroed): past motion can then be read from the views alone.
         views: what the frame encoder is fed: ``depth`` | ``blank`` (zeros in place of every frame, so the
             network has the same parameters and compute but cannot see: the control for what the views add).
+        pos_goal_dropout: in training only, the probability that a window's position/goal features are all
+            replaced by zeros (every step of it), so the velocity of those windows must come from the views;
+            0 = never (eval mode never drops).
     """
 
     frames: int
@@ -77,6 +80,7 @@ class ModelSpec:
     pos_goal_history: str
     frame_norm: str = "none"
     views: str = "depth"
+    pos_goal_dropout: float = 0.0
 
     @classmethod
     def from_config(cls, model_cfg: Any, frames: int, in_hw: tuple[int, int]) -> ModelSpec:
@@ -91,6 +95,7 @@ class ModelSpec:
             depth_head=bool(model_cfg.depth_head), decoder_channels=tup("decoder_channels"),
             frame_activation=str(model_cfg.frame_activation), pos_goal_history=str(model_cfg.pos_goal_history),
             frame_norm=str(model_cfg.frame_norm), views=str(model_cfg.views),
+            pos_goal_dropout=float(model_cfg.pos_goal_dropout),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -99,7 +104,7 @@ class ModelSpec:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> ModelSpec:
         values = {"frame_activation": "relu", "pos_goal_history": "all", "frame_norm": "none",
-                  "views": "depth", **values}  # checkpoints from before them
+                  "views": "depth", "pos_goal_dropout": 0.0, **values}  # checkpoints from before them
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
@@ -288,7 +293,9 @@ class DeepSocNav(nn.Module):
             frames: (B, T', H, W) normalised depth ``p`` of each window, oldest first (T' may differ
                 from T); or, with ``index``, (U, H, W) distinct frames shared by the windows.
             pos_goal: (B, T', 4) normalised (x, y, Gx, Gy) per step (with ``pos_goal_history=last`` all but the
-                last step are replaced by zeros). With ``views=blank`` ``frames`` are replaced by zeros.
+                last step are replaced by zeros; in training, with ``pos_goal_dropout`` p, each window's are
+                zeroed with probability p, drawn from torch's global generator). With ``views=blank``
+                ``frames`` are replaced by zeros.
             index: None, or (B, T') int64: step ``s`` of window ``b`` is ``frames[index[b, s]]``.
 
         Returns:
@@ -298,6 +305,9 @@ class DeepSocNav(nn.Module):
         h, w = frames.shape[-2:]
         if self.spec.pos_goal_history == "last" and t > 1:
             pos_goal = torch.cat([torch.zeros_like(pos_goal[:, :-1]), pos_goal[:, -1:]], dim=1)
+        if self.training and self.spec.pos_goal_dropout > 0:
+            kept = torch.rand(b, 1, 1, device=pos_goal.device) >= self.spec.pos_goal_dropout
+            pos_goal = pos_goal * kept.to(pos_goal.dtype)
         if self.spec.views == "blank":
             frames = torch.zeros_like(frames)
         embedded = self.frame_encoder(frames.reshape(-1, 1, h, w))

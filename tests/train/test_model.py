@@ -7,7 +7,8 @@ import pytest
 import torch
 from omegaconf import OmegaConf
 
-from train.config import ModelConfig
+from common.errors import ConfigError
+from train.config import ModelConfig, validate_train_config
 from train.data import WindowStream, make_loader, plan_epoch
 from train.inputs import PositionNormaliser
 from train.loss import deepsocnav_loss
@@ -151,6 +152,35 @@ def test_pos_goal_history_last_hides_every_earlier_step(history: str) -> None:
         out = {name: model(frames, x)["velocity"] for name, x in (("same", pos_goal), ("earlier", earlier), ("last", last))}
     assert not torch.allclose(out["same"], out["last"])
     assert torch.equal(out["same"], out["earlier"]) == (history == "last")
+
+
+def test_pos_goal_dropout_hides_position_and_goal_of_some_windows_in_training_only(train_cfg) -> None:
+    """With p = 0.5 about half of a batch's windows lose every step's position/goal features while training
+    (their velocity no longer depends on them), none in eval mode; bad p names model.pos_goal_dropout."""
+    spec = ModelSpec(frames=3, in_height_px=12, in_width_px=16, conv_channels=(4,), conv_kernels=(3,), conv_strides=(2,),
+                     pool_grid=(2, 2), frame_mlp=(8,), pos_mlp=(4,), lstm_hidden=8, lstm_layers=1, velocity_mlp=(4,),
+                     depth_head=False, decoder_channels=(4,), frame_activation="relu", pos_goal_history="all",
+                     pos_goal_dropout=0.5)
+    torch.manual_seed(0)
+    model = DeepSocNav(spec)
+    frames, pos_goal = torch.rand(400, 3, 12, 16), torch.rand(400, 3, 4)
+    zeros = torch.zeros_like(pos_goal)
+    with torch.no_grad():
+        torch.manual_seed(1)
+        trained = model.train()(frames, pos_goal)["velocity"]
+        torch.manual_seed(1)
+        trained_again = model(frames, pos_goal + 1.0)["velocity"]
+        blind_to_goal = model.eval()(frames, zeros)["velocity"]
+        seen = model(frames, pos_goal)["velocity"]
+    dropped = torch.isclose(trained, blind_to_goal, atol=1e-6).all(dim=1)
+    assert 140 < int(dropped.sum()) < 260  # ~200 of 400 windows, the same ones on both draws
+    torch.testing.assert_close(trained_again[dropped], blind_to_goal[dropped])
+    assert not torch.isclose(trained_again[~dropped], trained[~dropped], atol=1e-6).all(dim=1).any()
+    torch.testing.assert_close(seen[~dropped], trained[~dropped])  # eval mode drops nothing
+    assert not torch.isclose(seen, blind_to_goal, atol=1e-6).all(dim=1).any()
+    assert ModelSpec.from_dict({k: v for k, v in spec.to_dict().items() if k != "pos_goal_dropout"}).pos_goal_dropout == 0
+    with pytest.raises(ConfigError, match="model.pos_goal_dropout"):
+        validate_train_config(train_cfg("model.pos_goal_dropout=1.0"))
 
 
 def test_the_paper_preset_composes_and_takes_an_optimiser_step_on_cpu() -> None:
