@@ -121,7 +121,9 @@ def build_tables(summary: dict[str, dict[str, float]], intervals: Intervals, ent
                           *(metric_cell(intervals[e.label], key) for key in (
                               "time_to_goal_s", "path_length_ratio", "min_ped_distance_m", "ped_collisions",
                               "obstacle_collisions"))]
-                         for e in entries], note))
+                         for e in entries],
+                        "Timeouts: episodes that ran to the time limit, including any that had entered the success "
+                        "circle without arriving or passing the goal (those count as successes). " + note))
     return tables
 
 
