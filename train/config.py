@@ -21,7 +21,7 @@ from common.errors import ConfigError
 
 FRAME_ACTIVATIONS: Final = ("relu", "leaky_relu")  # train.model.activation's names
 FRAME_NORMS: Final = ("none", "layer")  # train.model.FrameEncoder
-VIEWS: Final = ("depth", "blank")  # train.model.DeepSocNav: the depth frames, or a constant in their place
+VIEWS: Final = ("depth", "blank", "scan")  # train.model.DeepSocNav: the frames, a constant, or a scan row of them
 POS_GOAL_HISTORIES: Final = ("all", "last")  # train.model.ModelSpec.pos_goal_history
 DEPTH_REDUCTIONS: Final = ("sum", "mean")  # LD over an image's pixels: eq. 3's squared norm, or its mean
 POOL_MODES: Final = ("mean", "min")
@@ -61,6 +61,9 @@ class ModelConfig:
     # In training only, the probability that a window's position/goal features are all zeroed, so that its
     # velocity has to be read from the views (0 = never; closed loop never drops): experiment=egoPacePushedDrop.
     pos_goal_dropout: float = 0.0
+    # views=scan only: the band of rows (fractions of the input height, [start, end)) whose per-column
+    # minimum is the scan; the default sees no floor within 7 m for the paper's camera (train.model.ScanEncoder).
+    scan_band: list[float] = field(default_factory=lambda: [0.5, 0.5625])
 
 
 @dataclass
@@ -183,6 +186,8 @@ def _validate_model(m: Any) -> None:
     _check(m.frame_norm in FRAME_NORMS, "model.frame_norm", f"must be one of {'|'.join(FRAME_NORMS)}, got "
                                                             f"{m.frame_norm!r}")
     _check(m.views in VIEWS, "model.views", f"must be one of {'|'.join(VIEWS)}, got {m.views!r}")
+    _check(len(m.scan_band) == 2 and 0.0 <= m.scan_band[0] < m.scan_band[1] <= 1.0, "model.scan_band",
+           f"must be [start, end) fractions of the height with 0 <= start < end <= 1, got {list(m.scan_band)}")
     _check(0.0 <= m.pos_goal_dropout < 1.0, "model.pos_goal_dropout",
            f"must be a probability in [0, 1), got {m.pos_goal_dropout}")
     _check(m.pos_goal_history in POS_GOAL_HISTORIES, "model.pos_goal_history",

@@ -56,7 +56,10 @@ class ModelSpec:
         pos_goal_history: ``all`` steps' position/goal features enter the LSTM (the paper), or only the
             ``last`` step's (earlier steps zeroed): past motion can then be read from the views alone.
         views: what the frame encoder is fed: ``depth`` | ``blank`` (zeros in place of every frame, so the
-            network has the same parameters and compute but cannot see: the control for what the views add).
+            network has the same parameters and compute but cannot see: the control for what the views add) |
+            ``scan`` (no CNN: each frame reduced to a laser-scan-like row, :class:`ScanEncoder`, then the MLP).
+        scan_band: with ``views=scan``, the rows (fractions of the height, start and end) whose per-column
+            minimum is the scan.
         pos_goal_dropout: in training only, the probability that a window's position/goal features are all
             replaced by zeros (every step of it), so the velocity of those windows must come from the views;
             0 = never (eval mode never drops).
@@ -81,6 +84,7 @@ class ModelSpec:
     frame_norm: str = "none"
     views: str = "depth"
     pos_goal_dropout: float = 0.0
+    scan_band: tuple[float, float] = (0.5, 0.5625)
 
     @classmethod
     def from_config(cls, model_cfg: Any, frames: int, in_hw: tuple[int, int]) -> ModelSpec:
@@ -96,6 +100,7 @@ class ModelSpec:
             frame_activation=str(model_cfg.frame_activation), pos_goal_history=str(model_cfg.pos_goal_history),
             frame_norm=str(model_cfg.frame_norm), views=str(model_cfg.views),
             pos_goal_dropout=float(model_cfg.pos_goal_dropout),
+            scan_band=(float(model_cfg.scan_band[0]), float(model_cfg.scan_band[1])),
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -189,6 +194,38 @@ class FrameEncoder(nn.Module):
         return self.mlp(rest(x).flatten(1))
 
 
+def scan_rows(height_px: int, band: tuple[float, float]) -> slice:
+    """The rows ``[floor(start H), ceil(end H))`` of a ``height_px``-row frame (at least one row)."""
+    start = min(int(math.floor(band[0] * height_px)), height_px - 1)
+    return slice(start, max(start + 1, min(height_px, int(math.ceil(band[1] * height_px)))))
+
+
+class ScanEncoder(nn.Module):
+    """Each frame as a depth "laser scan", then the frame MLP: (N, 1, H, W) normalised depth -> (N, frame_mlp[-1]).
+
+    The scan is ``1 - min`` over the rows of ``spec.scan_band`` per column, (N, W): 0 where nothing is within
+    ``d_max``, 1 at the camera. The default band, from the horizon (the middle row of a level camera) to
+    6.25% of the height below it, is the widest whose rays do not reach the floor within 7 m for the
+    paper's camera (1.6 m eye height, 122 deg vertical FOV: its lowest ray drops 0.23 m per metre, so
+    meets the floor at ~7 m), and it crosses anything standing within range: at 1 m between 1.37 and
+    1.6 m above the ground, at 7 m from the ground up to eye height. So each column says how near the
+    nearest person or obstacle is in its direction, with no convolution to learn (or to die) between the
+    view and that fact.
+    """
+
+    def __init__(self, spec: ModelSpec) -> None:
+        super().__init__()
+        self.rows = scan_rows(spec.in_height_px, spec.scan_band)
+        normed = spec.frame_norm == "layer"
+        self.mlp = mlp(spec.in_width_px, spec.frame_mlp, last_activation=not normed, kind=spec.frame_activation)
+        if normed:
+            self.mlp.append(nn.LayerNorm(spec.frame_mlp[-1]))
+
+    def forward(self, frames: torch.Tensor) -> torch.Tensor:
+        scan = 1.0 - frames[:, 0, self.rows].amin(dim=1)
+        return self.mlp(scan)
+
+
 def phase_kernels(weight: torch.Tensor) -> torch.Tensor:
     """A 3x3 kernel applied after nearest 2x upsampling, as four 2x2 kernels on the source grid.
 
@@ -278,7 +315,7 @@ class DeepSocNav(nn.Module):
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()
         self.spec = spec
-        self.frame_encoder = FrameEncoder(spec)
+        self.frame_encoder = ScanEncoder(spec) if spec.views == "scan" else FrameEncoder(spec)
         self.pos_encoder = mlp(POS_GOAL_FEATURES, spec.pos_mlp)
         self.lstm = nn.LSTM(spec.frame_mlp[-1] + spec.pos_mlp[-1], spec.lstm_hidden, spec.lstm_layers, batch_first=True)
         self.velocity_head = mlp(spec.lstm_hidden, (*spec.velocity_mlp, 2), last_activation=False)

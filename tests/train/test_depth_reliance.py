@@ -15,6 +15,7 @@ from common.errors import ConfigError
 from train.checkpoint import Checkpoint, read_checkpoint
 from train.config import validate_train_config
 from train.depth_reliance import depth_reliance, with_views_of
+from train.model import scan_rows
 from train.trainer import train
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -126,3 +127,29 @@ def test_a_policy_trained_on_blank_views_cannot_see_and_reloads_blind(train_cfg,
     assert type(spec).from_dict(values).views == "depth"  # checkpoints from before it
     with pytest.raises(ConfigError, match="model.views"):
         validate_train_config(train_cfg("model.views=none"))
+
+
+def test_a_scan_view_policy_sees_only_its_band_of_rows(train_cfg) -> None:
+    """views=scan: no CNN; the velocity changes with the band rows' per-column minimum and nothing else."""
+    ckpt = _trained(train_cfg, "model.views=scan")
+    spec = ckpt.model_spec
+    assert spec.views == "scan" and not any(k.startswith("frame_encoder.cnn") for k in ckpt.model)
+    rows = scan_rows(spec.in_height_px, spec.scan_band)
+    assert (rows.start, rows.stop) == (12, 14)  # 24 rows: the horizon row 12 and the one below it
+    shape = (3, spec.frames, spec.in_height_px, spec.in_width_px)
+    torch.manual_seed(0)
+    frames, pos_goal = torch.rand(shape), torch.rand(3, spec.frames, 4)
+    outside, inside = frames.clone(), frames.clone()
+    outside[..., : rows.start, :] = torch.rand_like(outside[..., : rows.start, :])
+    outside[..., rows.stop :, :] = 0.0
+    inside[..., rows, :] = torch.rand_like(inside[..., rows, :])
+    as_seen = _velocity(ckpt, frames, pos_goal)
+    torch.testing.assert_close(_velocity(ckpt, outside, pos_goal), as_seen, rtol=0, atol=0)
+    assert not torch.equal(_velocity(ckpt, inside, pos_goal), as_seen)
+    report = depth_reliance(ckpt)
+    assert report.frame_units == 16 and report.windows > 0
+    values = spec.to_dict()
+    del values["scan_band"]
+    assert type(spec).from_dict(values).scan_band == (0.5, 0.5625)  # checkpoints from before it
+    with pytest.raises(ConfigError, match="model.scan_band"):
+        validate_train_config(train_cfg("model.scan_band=[0.6,0.5]"))
