@@ -165,7 +165,7 @@ def run_episode(
         crowd = replay.at(spec.first_frame + step, exclude=spec.key)
         recording = video_every > 0 and step % video_every == 0
         depth = _depth_view(world, crowd, agent, rules, trace.gait_offset, policy.needs_depth or recording)
-        state = StepState(step, step * spec.dt_s, agent.position_m.copy(), crowd)
+        state = StepState(step, step * spec.dt_s, agent.position_m.copy(), crowd, agent.heading_rad)
         for measure in measures.values():
             measure.update(state)
         trace.add(step, agent, depth if recording else None, world)

@@ -25,7 +25,7 @@ from evaluate.types import EpisodeRecord, EpisodeSpec
 METRIC_KEYS: Final = (
     "social_score", "social_score_nogroup", "ped_collisions", "obstacle_collisions", "collisions", "collided",
     "success", "time_to_goal_s", "ade_m", "fde_m", "closest_goal_m", "path_length_m", "path_length_ratio",
-    "min_ped_distance_m", "duration_s",
+    "min_ped_distance_m", "duration_s", "ped_collisions_in_view", "ped_collisions_behind",
 )
 IDENTITY: Final = ("policy", "scene", "ped_id")
 EpisodeKey = tuple[str, int]  # (scene, ped_id)

@@ -19,6 +19,7 @@ import shapely
 from numpy.typing import ArrayLike
 
 from common.geometry import polyline_length_m as path_length  # the length of the polyline through the positions
+from evaluate.contact_sight import ContactSight
 from evaluate.types import EpisodeRules, EpisodeSpec, StepState
 from factory.sources.tracks import NO_GROUP
 
@@ -299,7 +300,7 @@ class MinPedestrianDistance:
 
 def standard_measures(
     body_radius_m: float, rules: EpisodeRules, radii_m: Sequence[float], costs: Sequence[float],
-    obstacles: ObstacleContact | None = None,
+    obstacles: ObstacleContact | None = None, camera_hfov_deg: float = 135.0, camera_range_m: float = 7.0,
 ) -> dict[str, Measure]:
     """Every measure of the report, by name (fresh objects: one set per running episode).
 
@@ -308,6 +309,8 @@ def standard_measures(
         rules: the episode rules (success radius, where the ground truth would end).
         radii_m, costs: the social score's circles (``metrics`` config).
         obstacles: the scene's obstacle contact test (None = no obstacles).
+        camera_hfov_deg, camera_range_m: the agent's camera, for :class:`evaluate.contact_sight.ContactSight`
+            (defaults: the paper's 135 deg and 7 m).
     """
     return {
         "social": SocialScore(radii_m, costs),
@@ -317,4 +320,5 @@ def standard_measures(
         "ade": DisplacementError(),
         "path": PathLength(rules),
         "min_distance": MinPedestrianDistance(),
+        "contact_sight": ContactSight(body_radius_m, camera_hfov_deg, camera_range_m),
     }

@@ -34,6 +34,8 @@ METRIC_TITLES: Final = {
     "path_length_ratio": ("Path length ratio", 2),
     "min_ped_distance_m": ("Min distance to a pedestrian [m]", 2),
     "duration_s": ("Duration [s]", 2),
+    "ped_collisions_in_view": ("Pedestrian collisions in view 1 s before", 3),
+    "ped_collisions_behind": ("Pedestrian collisions from behind", 3),
 }
 
 

@@ -175,12 +175,14 @@ class StepState:
         t_s: time since the episode start, seconds.
         position_m: (2,) agent position, metres.
         crowd: the replayed pedestrians present.
+        heading_rad: the agent's facing direction (its camera's), counter-clockwise from +x.
     """
 
     step: int
     t_s: float
     position_m: np.ndarray
     crowd: CrowdFrame
+    heading_rad: float
 
 
 @dataclass(frozen=True)

@@ -155,7 +155,7 @@ class EvalWorker:
         world = runtime.get_world() if (policy.needs_depth or video) else None
         measures = standard_measures(
             runtime.context.body_radius_m, self.spec.rules, self.spec.social_radii_m, self.spec.social_costs,
-            runtime.contact,
+            runtime.contact, self.spec.camera.hfov_deg, self.spec.camera.max_range_m,
         )
         return run_episode(episode, policy, runtime.replay, self.spec.rules, measures, world, video)
 

@@ -13,7 +13,10 @@ three ways with the same positions, goal and targets:
 and how far the predicted velocity moves when the views are swapped (mean ``|v_swapped - v|``, in
 the run's velocity frame, m/s) against the mean predicted speed. ``Lv`` barely rising when every
 window sees someone else's view says the velocity comes from the positions and the goal, not from
-what the agent sees. It also counts the frame embedding's dead units: outputs of the frame encoder
+what the agent sees. A probe asks whether what it reads there is where people are: every frame gets a
+person painted standing 1 m straight ahead (:func:`paint_person_ahead`, with the camera of the run's
+fine-tuning data), and the mean change of the predicted velocity and of its speed is reported; a walker
+that avoids what it sees must slow down or turn. It also counts the frame embedding's dead units: outputs of the frame encoder
 (CNN + MLP, ``frame_mlp[-1]`` wide) that are never positive on any validation frame. Behind a ReLU
 such a unit passes neither signal nor gradient; when all are dead the policy is blind. Full batches
 only (the last partial one is left out and counted).
@@ -23,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, replace
@@ -31,10 +35,12 @@ from pathlib import Path
 import torch
 from omegaconf import OmegaConf
 
-from common.errors import ConfigError, FactoryError
+from common.errors import ConfigError, FactoryError, InputFileError
 from common.paths import compose_config
 from train.checkpoint import Checkpoint, read_checkpoint
+from factory.dataset.manifest import manifest_location, read_manifest
 from train.config import register_configs
+from train.index import StageData
 from train.data import WindowStream, make_loader, plan_epoch
 from train.loop import LossParams, forward_with_loss
 from train.model import DeepSocNav
@@ -51,6 +57,8 @@ class Reliance:
     velocity_change_mps: mean ``|v(views swapped) - v(as seen)|`` of the predictions.
     predicted_speed_mps: mean ``|v(as seen)|`` of the predictions (the scale of the change).
     dead_frame_units, frame_units: frame-embedding outputs never positive on the validation frames, of all.
+    person_ahead_change_mps: mean ``|v(person ahead) - v(as seen)|`` with :func:`paint_person_ahead` in every view.
+    person_ahead_speed_change_mps: mean ``|v(person ahead)| - |v(as seen)|`` (negative: it slows down).
     """
 
     windows: int
@@ -62,11 +70,41 @@ class Reliance:
     predicted_speed_mps: float
     dead_frame_units: int
     frame_units: int
+    person_ahead_change_mps: float
+    person_ahead_speed_change_mps: float
 
 
-def validation_batches(ckpt: Checkpoint, data_root: str | None) -> tuple[list[Batch], int, LossParams]:
+PERSON_DISTANCE_M = 1.0  # the probe's person: this far straight ahead,
+PERSON_HALF_WIDTH_M = 0.25  # this wide on each side of the optical axis,
+PERSON_HEIGHT_M = 1.75  # from the ground to this height
+
+
+def paint_person_ahead(frames: torch.Tensor, camera: dict, distance_m: float = PERSON_DISTANCE_M) -> torch.Tensor:
+    """Frames with a flat upright person-sized box ``distance_m`` straight ahead, in front of what is there.
+
+    Args:
+        frames: (..., H, W) normalised depth ``p`` at the input resolution.
+        camera: the factory's camera config (``hfov_deg``, ``eye_height_m``, ``max_range_m``), level.
+
+    Returns:
+        A new tensor: pixels whose ray meets the box (``|lateral| <= PERSON_HALF_WIDTH_M`` and height in
+        ``[0, PERSON_HEIGHT_M]`` at ``distance_m``) take ``min(p, distance_m / max_range_m)``.
+    """
+    h, w = frames.shape[-2:]
+    tan_h = math.tan(math.radians(float(camera["hfov_deg"])) / 2.0)
+    tan_v = tan_h * h / w  # square pixels: vfov = 2 atan(tan(hfov / 2) H / W)
+    lateral_m = ((torch.arange(w) + 0.5) / w * 2.0 - 1.0) * tan_h * distance_m
+    height_m = float(camera["eye_height_m"]) + (1.0 - (torch.arange(h) + 0.5) / h * 2.0) * tan_v * distance_m
+    mask = (height_m >= 0) & (height_m <= PERSON_HEIGHT_M)
+    mask = mask[:, None] & (lateral_m.abs() <= PERSON_HALF_WIDTH_M)[None, :]
+    p_box = distance_m / float(camera["max_range_m"])
+    return torch.where(mask, frames.clamp(max=p_box), frames)
+
+
+def validation_batches(ckpt: Checkpoint, data_root: str | None) -> tuple[list[Batch], int, LossParams, dict]:
     """The checkpoint's fine-tuning validation windows as the trainer batches them (full batches),
-    the windows of the partial batch left out, and the run's loss settings.
+    the windows of the partial batch left out, the run's loss settings, and the camera of its first
+    fine-tuning dataset (its manifest's ``config.camera``).
 
     Raises:
         ConfigError: the run held no validation trajectories, or fewer windows than one batch.
@@ -92,7 +130,21 @@ def validation_batches(ckpt: Checkpoint, data_root: str | None) -> tuple[list[Ba
         raise ConfigError("data.batch_size", f"{len(full)} full validation batch(es): need 2 to swap views between")
     left_out = sum(b["velocity"].shape[0] for b in batches) - plan.batch_size * len(full)
     # Lv without keyframe weights (loss.keyframe_mps), so checkpoints of every experiment compare
-    return full, left_out, replace(loss_params(cfg, run), keyframe_mps=None)
+    return full, left_out, replace(loss_params(cfg, run), keyframe_mps=None), dataset_camera(run.stages["finetune"])
+
+
+def dataset_camera(stage: StageData) -> dict:
+    """The camera config (``hfov_deg``, ``eye_height_m``, ``max_range_m``) of a stage's first dataset.
+
+    Raises:
+        InputFileError: its manifest has no such ``config.camera`` entries.
+    """
+    location = stage.datasets[0].location
+    camera = read_manifest(location).get("config", {}).get("camera", {})
+    missing = [k for k in ("hfov_deg", "eye_height_m", "max_range_m") if k not in camera]
+    if missing:
+        raise InputFileError(manifest_location(location), f"config.camera has no {', '.join(missing)}")
+    return dict(camera)
 
 
 def _predict(model: DeepSocNav, batch: Batch, params: LossParams) -> tuple[float, torch.Tensor]:
@@ -109,10 +161,10 @@ def with_views_of(batch: Batch, other: Batch) -> Batch:
 @torch.no_grad()
 def depth_reliance(ckpt: Checkpoint, data_root: str | None = None) -> Reliance:
     """Measure :class:`Reliance` of ``ckpt`` on its validation windows (module docstring)."""
-    batches, left_out, params = validation_batches(ckpt, data_root)
+    batches, left_out, params, camera = validation_batches(ckpt, data_root)
     model = ckpt.build_model().eval()
     n = len(batches)
-    seen = swapped = open_view = change = speed = 0.0
+    seen = swapped = open_view = change = speed = person_change = person_speed = 0.0
     alive = torch.zeros(ckpt.model_spec.frame_mlp[-1], dtype=torch.bool)
     for j, batch in enumerate(batches):
         alive |= (model.frame_encoder(batch["frames"].unsqueeze(1)) > 0).any(dim=0)
@@ -122,9 +174,13 @@ def depth_reliance(ckpt: Checkpoint, data_root: str | None = None) -> Reliance:
         seen, swapped, open_view = seen + lv, swapped + lv_swapped, open_view + lv_open
         change += float((v_swapped - v).norm(dim=1).mean())
         speed += float(v.norm(dim=1).mean())
+        _, v_person = _predict(model, {**batch, "frames": paint_person_ahead(batch["frames"], camera)}, params)
+        person_change += float((v_person - v).norm(dim=1).mean())
+        person_speed += float((v_person.norm(dim=1) - v.norm(dim=1)).mean())
     return Reliance(windows=n * batches[0]["velocity"].shape[0], left_out=left_out, lv_as_seen=seen / n,
                     lv_views_swapped=swapped / n, lv_open_view=open_view / n, velocity_change_mps=change / n,
-                    predicted_speed_mps=speed / n, dead_frame_units=int((~alive).sum()), frame_units=len(alive))
+                    predicted_speed_mps=speed / n, dead_frame_units=int((~alive).sum()), frame_units=len(alive),
+                    person_ahead_change_mps=person_change / n, person_ahead_speed_change_mps=person_speed / n)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -146,7 +202,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"(x{r.lv_open_view / r.lv_as_seen:.2f})\n"
         f"  predictions move {r.velocity_change_mps:.3f} m/s when the views are swapped "
         f"(mean predicted speed {r.predicted_speed_mps:.3f} m/s)\n"
-        f"  frame embedding: {r.dead_frame_units} of {r.frame_units} units never active\n")
+        f"  frame embedding: {r.dead_frame_units} of {r.frame_units} units never active\n"
+        f"  a person {PERSON_DISTANCE_M:g} m ahead in every view moves the predictions {r.person_ahead_change_mps:.3f} m/s "
+        f"(speed {r.person_ahead_speed_change_mps:+.3f} m/s)\n")
     if args.json:
         args.json.write_text(json.dumps({"checkpoint": str(args.checkpoint), **asdict(r)}, indent=1) + "\n")
     return 0

@@ -27,6 +27,7 @@ from evaluate.metrics import (
     step_social_cost,
     time_to_goal,
 )
+from evaluate.contact_sight import ContactSight, bearing_rad
 from evaluate.types import CrowdFrame, StepState
 from tests.evaluate.conftest import episodes_of, posed, straight_track
 
@@ -43,10 +44,10 @@ def crowd(positions, keys=None, groups=None) -> CrowdFrame:
     )
 
 
-def feed(measure, episode, agent_xy, crowds):
+def feed(measure, episode, agent_xy, crowds, heading_rad: float = 0.0):
     measure.reset(episode)
     for k, (xy, c) in enumerate(zip(agent_xy, crowds)):
-        measure.update(StepState(k, k * 0.1, np.asarray(xy, float), c))
+        measure.update(StepState(k, k * 0.1, np.asarray(xy, float), c, heading_rad))
     return measure.result()
 
 
@@ -94,6 +95,25 @@ def test_collisions_with_pedestrians_and_obstacles(episode) -> None:
     result = feed(Collisions(0.2, wall), episode, agent, crowds)
     assert result == {"ped_collisions": 1.0, "obstacle_collisions": 1.0, "collisions": 2.0, "collided": 1.0}
     assert wall.touching([[1.5, 0.5], [1.5, 0.06], [1.5, 0.04], [0.5, 0.5]]).tolist() == [True, True, False, False]
+
+
+def test_contact_sight_tells_contacts_seen_coming_from_ones_met_from_behind_or_out_of_view(episode) -> None:
+    """The agent stands at the origin facing +x for 21 steps (dt 0.1 s); "front" walks in from 2.1 m ahead,
+    "rear" from 2.1 m behind, "side" appears beside it only 0.5 s before touching, "far" walks in from
+    beyond the 7 m range (7.5 m ahead 1 s before). Every one touches (< 0.4 m) at step 20 and is counted once."""
+    agent = [(0.0, 0.0)] * 21
+    steps = np.arange(21)
+    paths = {"front": [(2.1 - 0.1 * k, 0.0) for k in steps], "rear": [(-2.1 + 0.1 * k, 0.0) for k in steps],
+             "side": [(0.0, 2.1 - 0.1 * k) for k in steps], "far": [(20.0 - 0.99 * k, 0.3) for k in steps]}
+    present = {"front": steps >= 0, "rear": steps >= 0, "side": steps >= 15, "far": steps >= 0}
+    for key, path in paths.items():
+        crowds = [crowd([path[k]], keys=[key]) if present[key][k] else crowd([]) for k in steps]
+        result = feed(ContactSight(0.2, hfov_deg=135.0, max_range_m=7.0), episode, agent, crowds)
+        assert result == {"ped_collisions_in_view": float(key == "front"), "ped_collisions_behind": float(key == "rear")}, key
+        turned = feed(ContactSight(0.2, hfov_deg=135.0, max_range_m=7.0), episode, agent, crowds, heading_rad=math.pi)
+        assert turned["ped_collisions_behind"] == float(key in ("front", "far"))  # facing -x, they come from behind
+    assert bearing_rad(np.zeros(2), 0.0, np.array([-1.0, -1e-9])) == pytest.approx(math.pi)
+    assert bearing_rad(np.zeros(2), 3.0, np.array([math.cos(-3.0), math.sin(-3.0)])) == pytest.approx(2 * math.pi - 6.0)
 
 
 def test_displacement_errors_at_the_same_timestamps() -> None:

@@ -100,7 +100,8 @@ def write_dataset(
         path = out_dir / name
         entries.append({"name": name, "scene": scene, "source": source, "split": split, "samples": len(peds),
                         "frames": sum(n for _, n in peds), "bytes": path.stat().st_size, "sha256": sha256_file(path)})
-    config = {"scene": {"name": scene}, "camera": {"width_px": hw[1], "height_px": hw[0]}, "seed": 0,
+    config = {"scene": {"name": scene}, "camera": {"width_px": hw[1], "height_px": hw[0], "hfov_deg": 135.0,
+                                                   "eye_height_m": 1.6, "max_range_m": MAX_RANGE_M}, "seed": 0,
               "test_fraction": 0.1}
     write_atomic(out_dir / MANIFEST_NAME, manifest_bytes(build_manifest(config, {}, entries, {})))
     return out_dir

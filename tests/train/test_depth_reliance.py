@@ -14,7 +14,7 @@ import torch
 from common.errors import ConfigError
 from train.checkpoint import Checkpoint, read_checkpoint
 from train.config import validate_train_config
-from train.depth_reliance import depth_reliance, with_views_of
+from train.depth_reliance import depth_reliance, paint_person_ahead, with_views_of
 from train.model import scan_rows
 from train.trainer import train
 
@@ -41,6 +41,8 @@ def test_a_blind_policy_measures_blind_and_a_seeing_one_does_not(train_cfg) -> N
     blind = depth_reliance(_blinded(ckpt))
     assert blind.velocity_change_mps == 0.0 and blind.dead_frame_units == blind.frame_units == 16
     assert blind.lv_views_swapped == blind.lv_as_seen == blind.lv_open_view
+    assert seeing.person_ahead_change_mps > 0 and blind.person_ahead_change_mps == 0.0
+    assert blind.person_ahead_speed_change_mps == 0.0
     assert blind.windows == seeing.windows and blind.left_out == seeing.left_out
 
 
@@ -52,6 +54,21 @@ def test_swapping_views_keeps_positions_goal_and_targets() -> None:
     mixed = with_views_of(own, other)
     assert mixed["frames"] is other["frames"] and mixed["index"] is other["index"]
     assert mixed["pos_goal"] is own["pos_goal"] and mixed["velocity"] is own["velocity"]
+
+
+def test_the_probe_person_covers_the_pixels_a_person_1_m_ahead_would() -> None:
+    """Paper camera at 80x60 (tan 67.5 deg = 2.414 across 40 columns each side, 1.811 across 30 rows): a
+    0.5 m wide, 1.75 m tall box 1 m ahead spans columns 36-43 (|tan| <= 0.25) and rows 28-56 (row
+    centres at 1.74 m down to 0.01 m; row 27's is at 1.751 m); nearer surfaces stay, farther ones are replaced by p = 1/7."""
+    camera = {"hfov_deg": 135.0, "eye_height_m": 1.6, "max_range_m": 7.0}
+    frames = torch.ones(2, 60, 80)
+    frames[1, 40, 40] = 0.05  # something nearer than the person stays
+    painted = paint_person_ahead(frames, camera)
+    changed = (painted[0] < 1).nonzero()
+    assert changed[:, 0].unique().tolist() == list(range(28, 57))
+    assert changed[:, 1].unique().tolist() == list(range(36, 44))
+    assert len(changed) == 29 * 8 and torch.allclose(painted[0][painted[0] < 1], torch.tensor(1 / 7))
+    assert float(painted[1, 40, 40]) == pytest.approx(0.05) and float(frames[0, 40, 40]) == 1.0  # input untouched
 
 
 def test_no_validation_split_is_one_line(train_cfg) -> None:
