@@ -13,10 +13,11 @@ three ways with the same positions, goal and targets:
 and how far the predicted velocity moves when the views are swapped (mean ``|v_swapped - v|``, in
 the run's velocity frame, m/s) against the mean predicted speed. ``Lv`` barely rising when every
 window sees someone else's view says the velocity comes from the positions and the goal, not from
-what the agent sees. A probe asks whether what it reads there is where people are: every frame gets a
-person painted standing 1 m straight ahead (:func:`paint_person_ahead`, with the camera of the run's
-fine-tuning data), and the mean change of the predicted velocity and of its speed is reported; a walker
-that avoids what it sees must slow down or turn. It also counts the frame embedding's dead units: outputs of the frame encoder
+what the agent sees. A probe asks whether what it reads there is where people are: each window's
+views get a person standing straight ahead that the walker approaches, 1 m away in the last frame and
+:data:`PERSON_STEP_M` farther in each earlier one (:func:`with_person_approached`, drawn with the camera
+of the run's fine-tuning data), and the mean change of the predicted velocity and of its speed is
+reported; a walker that avoids what it sees must slow down or turn. It also counts the frame embedding's dead units: outputs of the frame encoder
 (CNN + MLP, ``frame_mlp[-1]`` wide) that are never positive on any validation frame. Behind a ReLU
 such a unit passes neither signal nor gradient; when all are dead the policy is blind. Full batches
 only (the last partial one is left out and counted).
@@ -57,7 +58,7 @@ class Reliance:
     velocity_change_mps: mean ``|v(views swapped) - v(as seen)|`` of the predictions.
     predicted_speed_mps: mean ``|v(as seen)|`` of the predictions (the scale of the change).
     dead_frame_units, frame_units: frame-embedding outputs never positive on the validation frames, of all.
-    person_ahead_change_mps: mean ``|v(person ahead) - v(as seen)|`` with :func:`paint_person_ahead` in every view.
+    person_ahead_change_mps: mean ``|v(person ahead) - v(as seen)|``, the views :func:`with_person_approached`.
     person_ahead_speed_change_mps: mean ``|v(person ahead)| - |v(as seen)|`` (negative: it slows down).
     """
 
@@ -77,6 +78,7 @@ class Reliance:
 PERSON_DISTANCE_M = 1.0  # the probe's person: this far straight ahead,
 PERSON_HALF_WIDTH_M = 0.25  # this wide on each side of the optical axis,
 PERSON_HEIGHT_M = 1.75  # from the ground to this height
+PERSON_STEP_M = 0.13  # the probe walker's approach per frame: 1.3 m/s (BIWI's typical pace) at 10 Hz
 
 
 def paint_person_ahead(frames: torch.Tensor, camera: dict, distance_m: float = PERSON_DISTANCE_M) -> torch.Tensor:
@@ -99,6 +101,22 @@ def paint_person_ahead(frames: torch.Tensor, camera: dict, distance_m: float = P
     mask = mask[:, None] & (lateral_m.abs() <= PERSON_HALF_WIDTH_M)[None, :]
     p_box = distance_m / float(camera["max_range_m"])
     return torch.where(mask, frames.clamp(max=p_box), frames)
+
+
+def with_person_approached(batch: Batch, camera: dict, distance_m: float = PERSON_DISTANCE_M,
+                           step_m: float = PERSON_STEP_M) -> Batch:
+    """``batch`` whose windows see a standing person straight ahead, drawn nearer each frame as the walker
+    approaches it: step ``s`` of ``T`` at ``distance_m + (T - 1 - s) step_m`` (:func:`paint_person_ahead`).
+
+    The frames are no longer shared between windows (window b's step s is frame ``b T + s``); each
+    window's next frame (the depth head's target) is kept as it was.
+    """
+    b, t = batch["index"].shape
+    own = batch["frames"][batch["index"]]  # (B, T, H, W)
+    painted = torch.stack([paint_person_ahead(own[:, s], camera, distance_m + (t - 1 - s) * step_m)
+                           for s in range(t)], dim=1)
+    frames = torch.cat([painted.flatten(0, 1), batch["frames"][batch["next_index"]]])
+    return {**batch, "frames": frames, "index": torch.arange(b * t).view(b, t), "next_index": b * t + torch.arange(b)}
 
 
 def validation_batches(ckpt: Checkpoint, data_root: str | None) -> tuple[list[Batch], int, LossParams, dict]:
@@ -174,7 +192,7 @@ def depth_reliance(ckpt: Checkpoint, data_root: str | None = None) -> Reliance:
         seen, swapped, open_view = seen + lv, swapped + lv_swapped, open_view + lv_open
         change += float((v_swapped - v).norm(dim=1).mean())
         speed += float(v.norm(dim=1).mean())
-        _, v_person = _predict(model, {**batch, "frames": paint_person_ahead(batch["frames"], camera)}, params)
+        _, v_person = _predict(model, with_person_approached(batch, camera), params)
         person_change += float((v_person - v).norm(dim=1).mean())
         person_speed += float((v_person.norm(dim=1) - v.norm(dim=1)).mean())
     return Reliance(windows=n * batches[0]["velocity"].shape[0], left_out=left_out, lv_as_seen=seen / n,
@@ -203,7 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"  predictions move {r.velocity_change_mps:.3f} m/s when the views are swapped "
         f"(mean predicted speed {r.predicted_speed_mps:.3f} m/s)\n"
         f"  frame embedding: {r.dead_frame_units} of {r.frame_units} units never active\n"
-        f"  a person {PERSON_DISTANCE_M:g} m ahead in every view moves the predictions {r.person_ahead_change_mps:.3f} m/s "
+        f"  a standing person approached to {PERSON_DISTANCE_M:g} m ahead moves the predictions {r.person_ahead_change_mps:.3f} m/s "
         f"(speed {r.person_ahead_speed_change_mps:+.3f} m/s)\n")
     if args.json:
         args.json.write_text(json.dumps({"checkpoint": str(args.checkpoint), **asdict(r)}, indent=1) + "\n")

@@ -14,7 +14,7 @@ import torch
 from common.errors import ConfigError
 from train.checkpoint import Checkpoint, read_checkpoint
 from train.config import validate_train_config
-from train.depth_reliance import depth_reliance, paint_person_ahead, with_views_of
+from train.depth_reliance import depth_reliance, paint_person_ahead, with_person_approached, with_views_of
 from train.model import scan_rows
 from train.trainer import train
 
@@ -69,6 +69,12 @@ def test_the_probe_person_covers_the_pixels_a_person_1_m_ahead_would() -> None:
     assert changed[:, 1].unique().tolist() == list(range(36, 44))
     assert len(changed) == 29 * 8 and torch.allclose(painted[0][painted[0] < 1], torch.tensor(1 / 7))
     assert float(painted[1, 40, 40]) == pytest.approx(0.05) and float(frames[0, 40, 40]) == 1.0  # input untouched
+    # approached: two windows of T = 2 sharing frame 1; the person is 1.13 m away in step 0, 1 m in step 1
+    batch = {"frames": torch.ones(3, 60, 80), "index": torch.tensor([[0, 1], [1, 2]]), "next_index": torch.tensor([2, 0])}
+    seen = with_person_approached(batch, camera)
+    assert seen["frames"].shape == (6, 60, 80) and seen["index"].tolist() == [[0, 1], [2, 3]]
+    assert seen["next_index"].tolist() == [4, 5] and bool((seen["frames"][4:] == 1).all())  # targets kept
+    assert [float(seen["frames"][i].min()) for i in range(4)] == pytest.approx([1.13 / 7, 1 / 7] * 2)
 
 
 def test_no_validation_split_is_one_line(train_cfg) -> None:
