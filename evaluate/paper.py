@@ -81,9 +81,13 @@ def ablation_variant(text: str) -> str | None:
 
 def checkpoint_name(path: str) -> str:
     """The name a checkpoint's report row carries in brackets: the ablation variant named in its path,
-    else its training run's directory name (the parent of ``checkpoints/``), else the file's parent."""
+    else its training run's directory name (the parent of ``checkpoints/``), else the file's parent for a
+    bare ``policy.pt``, else the file's stem (an exported checkpoint: ``egoPace-cpu_2k-policy.pt`` ->
+    ``egoPace-cpu_2k-policy``, so two exports side by side in one directory keep distinct names)."""
     variant = ablation_variant(path)
     if variant:
         return variant
     p = Path(path)
-    return p.parent.parent.name if p.parent.name == "checkpoints" else p.parent.name or p.stem
+    if p.parent.name == "checkpoints":
+        return p.parent.parent.name
+    return (p.parent.name or p.stem) if p.name == "policy.pt" else p.stem

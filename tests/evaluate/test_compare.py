@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from evaluate.compare import main
+from evaluate.compare import checkpoint_names, main
 from evaluate.evaluation import run_evaluation
 from tests.evaluate.conftest import TINY_CAMERA, compose_evaluate
 
@@ -143,3 +143,9 @@ def test_reports_under_other_settings_or_not_of_the_evaluator_are_refused(report
     assert status == 2 and "'--reference': 'orca' is not among the policies compared: gt, cv" in err
     status, _, err = run(capsys, str(tmp_path / "nothing"))
     assert status == 2 and f"{tmp_path / 'nothing'}: no such file" in err
+
+
+def test_checkpoint_rows_are_named_by_run_and_exported_files_by_their_stem() -> None:
+    names = checkpoint_names(["runs/a/checkpoints/policy.pt", "runs/b/checkpoints/policy.pt",
+                              "docs/x/egoPace-cpu_2k-policy.pt", "docs/x/ego-cpu_2k-policy.pt", "shared/c/policy.pt"])
+    assert list(names.values()) == ["a", "b", "egoPace-cpu_2k-policy", "ego-cpu_2k-policy", "c"]
