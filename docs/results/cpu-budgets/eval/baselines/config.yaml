@@ -39,7 +39,7 @@ metrics:
   - 0.1
 planner:
   enabled: true
-  clearance_m: 0.3
+  clearance_margin_m: 0.1
   resolution_m: 0.1
   waypoint_reach_m: 0.5
 report:
@@ -104,6 +104,6 @@ policies:
     per_checkpoint: false
 checkpoint: null
 data_root: null
-out_dir: /work/evals/baselines-fb
+out_dir: /work/evals/sight-baselines
 workers: 1
-progress: false
+progress: true

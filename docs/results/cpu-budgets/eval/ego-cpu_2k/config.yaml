@@ -39,7 +39,7 @@ metrics:
   - 0.1
 planner:
   enabled: true
-  clearance_m: 0.3
+  clearance_margin_m: 0.1
   resolution_m: 0.1
   waypoint_reach_m: 0.5
 report:
@@ -61,8 +61,8 @@ policies:
     per_checkpoint: true
     device: cpu
     threads: 1
-checkpoint: /work/runs/ego-cpu_2k
+checkpoint: docs/results/cpu-budgets/ego-cpu_2k-policy.pt
 data_root: null
-out_dir: /work/evals/ego-cpu_2k
+out_dir: /work/evals/sight-ego-cpu_2k
 workers: 1
-progress: false
+progress: true

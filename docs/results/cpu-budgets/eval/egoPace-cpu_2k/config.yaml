@@ -61,8 +61,8 @@ policies:
     per_checkpoint: true
     device: cpu
     threads: 1
-checkpoint: /work/runs/egoPace-cpu_2k
+checkpoint: docs/results/cpu-budgets/egoPace-cpu_2k-policy.pt
 data_root: null
-out_dir: /work/evals/egoPace-cpu_2k
+out_dir: /work/evals/sight-egoPace-cpu_2k
 workers: 1
 progress: true
