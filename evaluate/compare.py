@@ -14,6 +14,11 @@ hold the same values on the episodes they share (a baseline evaluated twice), el
 ``@<report>``. Reports that hold different episodes are refused, or with ``--intersect`` paired on
 the episodes all share (the dropped ones are counted in the output); reports evaluated under
 different episode rules or metrics (their ``config.yaml``) are refused.
+
+``--pool NAME=LABEL,LABEL,...`` adds a row ``NAME`` whose value on each episode is the mean of those rows'
+(e.g. one recipe's seeds; NaN where any of them is undefined), compared like a checkpoint row. Its interval
+is over episodes with those seeds fixed: it narrows the seed-to-seed noise of one checkpoint, and says
+nothing of seeds not pooled.
 """
 
 from __future__ import annotations
@@ -220,6 +225,40 @@ def load_comparison(inputs: Sequence[str], metrics: Sequence[str], intersect: bo
     return Comparison(data, [r.label for r in rows if r.is_checkpoint], unchecked + notes + dropped)
 
 
+def parse_pool(text: str) -> tuple[str, list[str]]:
+    """``NAME=LABEL,LABEL,...`` -> (NAME, labels).
+
+    Raises:
+        ConfigError: not of that form, or fewer than two labels.
+    """
+    name, sep, labels = text.partition("=")
+    chosen = [label for label in labels.split(",") if label]
+    if not sep or not name or len(chosen) < 2:
+        raise ConfigError("--pool", f"{text!r} is not NAME=LABEL,LABEL[,...] (two rows or more)")
+    return name, chosen
+
+
+def with_pools(comparison: Comparison, pools: Sequence[str]) -> Comparison:
+    """``comparison`` with a pooled row per ``--pool`` (module docstring), after the rows it pools.
+
+    Raises:
+        ConfigError: a pooled label is not a row, or a pool's name is already one.
+    """
+    data = comparison.data
+    values, checkpoints, notes = dict(data.values), list(comparison.checkpoints), list(comparison.notes)
+    for text in pools:
+        name, labels = parse_pool(text)
+        unknown = [label for label in labels if label not in values]
+        if unknown:
+            raise ConfigError("--pool", f"{unknown[0]!r} is not among the policies compared: {', '.join(values)}")
+        if name in values:
+            raise ConfigError("--pool", f"{name!r} is already a row")
+        values[name] = np.mean([values[label] for label in labels], axis=0)
+        checkpoints.append(name)
+        notes.append(f"{name}: per-episode mean of {', '.join(labels)}")
+    return Comparison(EpisodeValues(data.keys, data.metrics, values), checkpoints, notes)
+
+
 def comparison_tables(comparison: Comparison, reference: str | None, pairwise: Sequence[str] | None,
                       spec: BootstrapSpec) -> list[Table]:
     """Means with intervals, the differences to ``reference``, the pairwise differences among ``pairwise``
@@ -256,6 +295,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--pairwise", nargs="*", metavar="LABEL",
                         help="rows compared with each other (default: the checkpoint rows; none: no labels)")
     parser.add_argument("--intersect", action="store_true", help="pair on the episodes every report holds")
+    parser.add_argument("--pool", action="append", default=[], metavar="NAME=LABEL,LABEL",
+                        help="add a row NAME: the per-episode mean of those rows (e.g. seeds); repeatable")
     parser.add_argument("--markdown", type=Path, metavar="PATH", help="also write the tables as Markdown")
     parser.add_argument("--resamples", type=int, default=int(defaults.resamples))
     parser.add_argument("--seed", type=int, default=int(defaults.seed))
@@ -272,7 +313,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
     try:
-        comparison = load_comparison(args.reports, args.metrics, args.intersect)
+        comparison = with_pools(load_comparison(args.reports, args.metrics, args.intersect), args.pool)
         reference = choose_reference(args.reference, comparison.data.labels, "--reference")
         tables = comparison_tables(comparison, reference, args.pairwise, spec)
     except FactoryError as exc:

@@ -6,9 +6,12 @@ import csv
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from evaluate.compare import checkpoint_names, main
+from common.errors import ConfigError
+from evaluate.compare import Comparison, checkpoint_names, main, with_pools
+from evaluate.comparison import EpisodeValues
 from evaluate.evaluation import run_evaluation
 from tests.evaluate.conftest import TINY_CAMERA, compose_evaluate
 
@@ -149,3 +152,17 @@ def test_checkpoint_rows_are_named_by_run_and_exported_files_by_their_stem() -> 
     names = checkpoint_names(["runs/a/checkpoints/policy.pt", "runs/b/checkpoints/policy.pt",
                               "docs/x/egoPace-cpu_2k-policy.pt", "docs/x/ego-cpu_2k-policy.pt", "shared/c/policy.pt"])
     assert list(names.values()) == ["a", "b", "egoPace-cpu_2k-policy", "ego-cpu_2k-policy", "c"]
+
+
+def test_a_pooled_row_is_the_per_episode_mean_of_its_rows_and_bad_pools_name_the_option() -> None:
+    keys = (("hotel", 1), ("hotel", 2), ("eth", 3))
+    values = {"cv": np.array([[1.0], [0.0], [2.0]]), "a": np.array([[0.0], [1.0], [np.nan]]),
+              "b": np.array([[2.0], [0.0], [1.0]])}
+    comparison = Comparison(EpisodeValues(keys, ("collisions",), values), ["a", "b"], [])
+    pooled = with_pools(comparison, ["ab=a,b"])
+    assert pooled.data.labels == ["cv", "a", "b", "ab"] and pooled.checkpoints == ["a", "b", "ab"]
+    np.testing.assert_array_equal(pooled.data.values["ab"], [[1.0], [0.5], [np.nan]])
+    assert comparison.data.labels == ["cv", "a", "b"]  # the input is left as it was
+    for bad in ("ab=a", "ab", "=a,b", "ab=a,c", "cv=a,b"):
+        with pytest.raises(ConfigError, match="--pool"):
+            with_pools(comparison, [bad])
