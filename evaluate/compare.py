@@ -225,6 +225,13 @@ def load_comparison(inputs: Sequence[str], metrics: Sequence[str], intersect: bo
     return Comparison(data, [r.label for r in rows if r.is_checkpoint], unchecked + notes + dropped)
 
 
+def require_rows(option: str, labels: Sequence[str], known: Sequence[str]) -> None:
+    """Raises ConfigError naming ``option`` when one of ``labels`` is not among the rows ``known``."""
+    unknown = [label for label in labels if label not in known]
+    if unknown:
+        raise ConfigError(option, f"{unknown[0]!r} is not among the policies compared: {', '.join(known)}")
+
+
 def parse_pool(text: str) -> tuple[str, list[str]]:
     """``NAME=LABEL,LABEL,...`` -> (NAME, labels).
 
@@ -248,9 +255,7 @@ def with_pools(comparison: Comparison, pools: Sequence[str]) -> Comparison:
     values, checkpoints, notes = dict(data.values), list(comparison.checkpoints), list(comparison.notes)
     for text in pools:
         name, labels = parse_pool(text)
-        unknown = [label for label in labels if label not in values]
-        if unknown:
-            raise ConfigError("--pool", f"{unknown[0]!r} is not among the policies compared: {', '.join(values)}")
+        require_rows("--pool", labels, list(values))
         if name in values:
             raise ConfigError("--pool", f"{name!r} is already a row")
         values[name] = np.mean([values[label] for label in labels], axis=0)
@@ -267,9 +272,7 @@ def comparison_tables(comparison: Comparison, reference: str | None, pairwise: S
     intervals = policy_intervals(data, spec)
     means = means_table("Mean [interval]", intervals, data.metrics, bootstrap_note(spec, len(data.keys), paired=False))
     chosen = comparison.checkpoints if pairwise is None else list(pairwise)
-    unknown = [label for label in chosen if label not in data.labels]
-    if unknown:
-        raise ConfigError("--pairwise", f"{unknown[0]!r} is not among the policies compared: {', '.join(data.labels)}")
+    require_rows("--pairwise", chosen, data.labels)
     return [means, *paired_tables(data, reference, chosen, spec, data.metrics, data.metrics)]
 
 

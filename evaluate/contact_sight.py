@@ -66,12 +66,10 @@ class ContactSight:
         in_view = behind = 0
         previous: set[str] = set()
         for step, state in enumerate(self._states):
-            crowd = state.crowd
-            gaps = np.hypot(*(crowd.positions_m - state.position_m).T) if len(crowd.keys) else np.zeros(0)
-            current = {k for k, gap in zip(crowd.keys, gaps) if gap < self.contact_m}
+            current = set(state.pedestrians_within(self.contact_m))
             for key in current - previous:
                 in_view += self._seen(max(0, step - self._lookback_steps), key)
-                other = crowd.positions_m[crowd.keys.index(key)]
+                other = state.crowd.positions_m[state.crowd.keys.index(key)]
                 behind += bearing_rad(state.position_m, state.heading_rad, other) > math.pi / 2
             previous = current
         return {"ped_collisions_in_view": float(in_view), "ped_collisions_behind": float(behind)}

@@ -207,9 +207,7 @@ class Collisions:
         self._peds, self._walls = [], []
 
     def update(self, state: StepState) -> None:
-        crowd = state.crowd
-        gaps = np.hypot(*(crowd.positions_m - state.position_m).T) if len(crowd.keys) else np.zeros(0)
-        self._peds.append(tuple(k for k, gap in zip(crowd.keys, gaps) if gap < self.contact_m))
+        self._peds.append(state.pedestrians_within(self.contact_m))
         wall = self.obstacles is not None and bool(self.obstacles.touching(state.position_m)[0])
         self._walls.append(("obstacle",) if wall else ())
 

@@ -184,6 +184,12 @@ class StepState:
     crowd: CrowdFrame
     heading_rad: float
 
+    def pedestrians_within(self, distance_m: float) -> tuple[str, ...]:
+        """Keys of the pedestrians present whose centre is strictly nearer than ``distance_m`` to the agent's."""
+        crowd = self.crowd
+        gaps = np.hypot(*(crowd.positions_m - self.position_m).T) if len(crowd.keys) else np.zeros(0)
+        return tuple(k for k, gap in zip(crowd.keys, gaps) if gap < distance_m)
+
 
 @dataclass(frozen=True)
 class Observation:

@@ -168,6 +168,16 @@ def _space_to_depth_applies(conv: nn.Module, x: torch.Tensor) -> bool:
             and conv.padding == (conv.kernel_size[0] // 2,) * 2 and x.shape[-2] % 2 == 0 and x.shape[-1] % 2 == 0)
 
 
+def frame_embedding(in_dim: int, spec: ModelSpec) -> nn.Sequential:
+    """The frame MLP (``spec.frame_mlp`` widths, ``spec.frame_activation``), ending as ``spec.frame_norm`` says:
+    its activation, or (``layer``) a LayerNorm in its place."""
+    normed = spec.frame_norm == "layer"
+    layers = mlp(in_dim, spec.frame_mlp, last_activation=not normed, kind=spec.frame_activation)
+    if normed:
+        layers.append(nn.LayerNorm(spec.frame_mlp[-1]))
+    return layers
+
+
 class FrameEncoder(nn.Module):
     """Shared CNN + MLP: (N, 1, H, W) normalised depth -> (N, frame_mlp[-1]) embedding."""
 
@@ -181,11 +191,7 @@ class FrameEncoder(nn.Module):
             channels = out
         layers.append(nn.AdaptiveAvgPool2d(spec.pool_grid))
         self.cnn = nn.Sequential(*layers)
-        normed = spec.frame_norm == "layer"
-        self.mlp = mlp(channels * spec.pool_grid[0] * spec.pool_grid[1], spec.frame_mlp, last_activation=not normed,
-                       kind=spec.frame_activation)
-        if normed:
-            self.mlp.append(nn.LayerNorm(spec.frame_mlp[-1]))
+        self.mlp = frame_embedding(channels * spec.pool_grid[0] * spec.pool_grid[1], spec)
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         first, rest = self.cnn[0], self.cnn[1:]
@@ -216,10 +222,7 @@ class ScanEncoder(nn.Module):
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()
         self.rows = scan_rows(spec.in_height_px, spec.scan_band)
-        normed = spec.frame_norm == "layer"
-        self.mlp = mlp(spec.in_width_px, spec.frame_mlp, last_activation=not normed, kind=spec.frame_activation)
-        if normed:
-            self.mlp.append(nn.LayerNorm(spec.frame_mlp[-1]))
+        self.mlp = frame_embedding(spec.in_width_px, spec)
 
     def forward(self, frames: torch.Tensor) -> torch.Tensor:
         scan = 1.0 - frames[:, 0, self.rows].amin(dim=1)
