@@ -60,6 +60,10 @@ class OrcaParams:
         symmetry_noise_mps: preferred velocities are perturbed by a random vector of at most this
             length, as RVO2's Blocks example does, so perfectly symmetric encounters (exactly
             head-on, agents standing face to face) do not deadlock; 0 disables it.
+        reactive_share: the share of each avoidance an agent takes against a reactive neighbour, in
+            (0, 1]: 0.5 is ORCA's reciprocity (each of two agents does half); 1 makes every agent avoid
+            as if no one else did, as it always does against a non-reactive neighbour (replayed
+            pedestrians), who takes none.
     """
 
     neighbor_dist_m: float = 10.0
@@ -69,6 +73,7 @@ class OrcaParams:
     radius_m: float = 0.2
     max_speed_mps: float = 2.0
     symmetry_noise_mps: float = 1e-4  # RVO2 examples/Blocks.cpp perturbs by up to 1e-4
+    reactive_share: float = 0.5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -76,6 +81,8 @@ class OrcaParams:
             low = ">= 0" if f.name in _MAY_BE_ZERO else "> 0"
             if not (math.isfinite(value) and (value >= 0 if low == ">= 0" else value > 0)):
                 raise ConfigError(f"orca.{f.name}", f"must be finite and {low}, got {value}")
+        if self.reactive_share > 1:
+            raise ConfigError("orca.reactive_share", f"must be in (0, 1], got {self.reactive_share}")
 
 
 def preferred_velocities(
@@ -223,7 +230,7 @@ def _agent_lines(
             rel[:, 0], rel[:, 1], rel_v[:, 0], rel_v[:, 1], radii[me] + radii[other],
             1.0 / p.time_horizon_s, 1.0 / dt_s,
         )
-    share = np.where(reactive[other], 0.5, 1.0)  # a non-reactive neighbour does not help
+    share = np.where(reactive[other], p.reactive_share, 1.0)  # a non-reactive neighbour does not help
     px, py = vel[me, 0] + share * ux, vel[me, 1] + share * uy
     ok = np.isfinite(px) & np.isfinite(py) & np.isfinite(dx) & np.isfinite(dy)
     return LineSet(row[ok], px[ok], py[ok], dx[ok], dy[ok])

@@ -400,3 +400,23 @@ def test_groups_ignore_each_other_and_share_the_obstacles() -> None:
         pos, vel = pos + v_alone * DT_S, v_alone
         both_pos = np.vstack([pos, both_pos[3:] + v_both[3:] * DT_S])
     assert deflected > 10, "group 0 does avoid its own members"
+
+
+def test_reactive_share_sets_how_much_of_an_avoidance_each_agent_takes() -> None:
+    # Two agents head-on and a few centimetres off axis, as they start to avoid: with the whole of each
+    # avoidance (1.0) each sidesteps about twice as fast as with ORCA's half (0.5), and the first step
+    # against a non-reactive neighbour is the 1.0 step whatever the share.
+    pos = np.array([[-1.5, 0.0], [1.5, 0.05]])
+    vel = np.array([[1.3, 0.0], [-1.3, 0.0]])
+
+    def lateral(share: float, reactive: list[bool]) -> float:
+        sim = OrcaSimulator(OrcaParams(symmetry_noise_mps=0.0, reactive_share=share))
+        return float(abs(sim.step_velocities(pos, vel, vel, None, DT_S, reactive_mask=reactive)[0, 1]))
+
+    half, whole = lateral(0.5, [True, True]), lateral(1.0, [True, True])
+    assert half > 0.01 and whole == pytest.approx(2 * half, rel=0.05)
+    assert lateral(0.5, [True, False]) == pytest.approx(whole, rel=1e-6)
+    with pytest.raises(ConfigError, match="orca.reactive_share"):
+        OrcaParams(reactive_share=1.5)
+    with pytest.raises(ConfigError, match="orca.reactive_share"):
+        OrcaParams(reactive_share=0.0)
