@@ -45,3 +45,18 @@ def walking_pace_mps(positions_m: ArrayLike, rate_hz: float) -> float:
     """
     walked = distance_walked_m(positions_m)
     return float(walked[-1]) / ((len(walked) - 1) / rate_hz) if len(walked) > 1 else 0.0
+
+
+def bearing_off_heading_rad(agent_xy_m: ArrayLike, heading_rad: float, others_xy_m: ArrayLike) -> np.ndarray:
+    """Angles of others off an agent's heading, in [0, pi]: 0 straight ahead, pi straight behind.
+
+    Args:
+        agent_xy_m: (2,) the agent's position, metres.
+        heading_rad: the agent's heading (world yaw), radians.
+        others_xy_m: (K, 2) or (2,) positions of the others, metres.
+
+    Returns:
+        (K,) radians (shape (1,) for one position).
+    """
+    d = np.asarray(others_xy_m, dtype=np.float64).reshape(-1, 2) - np.asarray(agent_xy_m, dtype=np.float64).reshape(2)
+    return np.abs(np.remainder(np.arctan2(d[:, 1], d[:, 0]) - heading_rad + np.pi, 2 * np.pi) - np.pi)

@@ -19,13 +19,13 @@ import math
 
 import numpy as np
 
+from common.geometry import bearing_off_heading_rad
 from evaluate.types import EpisodeSpec, StepState
 
 
 def bearing_rad(agent_xy_m: np.ndarray, heading_rad: float, other_xy_m: np.ndarray) -> float:
     """Angle of ``other`` off the heading, in [0, pi]: 0 straight ahead, pi straight behind."""
-    dx, dy = (np.asarray(other_xy_m, float) - np.asarray(agent_xy_m, float)).reshape(2)
-    return abs(math.remainder(math.atan2(dy, dx) - heading_rad, 2 * math.pi))
+    return float(bearing_off_heading_rad(agent_xy_m, heading_rad, other_xy_m)[0])
 
 
 class ContactSight:
