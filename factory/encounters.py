@@ -188,12 +188,12 @@ def dataset_encounters(path: str | Path, split: str = "train", data_root: str | 
 
 def format_table(results: Sequence[DatasetEncounters]) -> str:
     """A plain-text table: one line per (dataset, band, nearest)."""
-    head = f"{'dataset':<24} {'nearest in view':<15} {'who':<17} {'frames':>8} {'share':>6} " \
+    head = f"{'dataset':<30} {'nearest in view':<15} {'who':<17} {'frames':>8} {'share':>6} " \
            f"{'dv next step':>13} {'dv next 1 s':>12} {'turn 1 s':>9}"
     lines = [head, "-" * len(head)]
     for res in results:
         for g in res.groups:
-            lines.append(f"{res.dataset:<24} {g.band:<15} {g.nearest:<17} {g.frames:>8} {g.share:>6.1%} "
+            lines.append(f"{res.dataset:<30} {g.band:<15} {g.nearest:<17} {g.frames:>8} {g.share:>6.1%} "
                          f"{g.speed_change_step_mps:>+9.4f} m/s {g.speed_change_1s_mps:>+8.3f} m/s "
                          f"{g.turn_1s_deg:>6.1f} deg")
         lines.append(f"{res.dataset}: {res.trajectories} {res.split}-split trajectories, {res.frames} frames counted, "
