@@ -60,3 +60,20 @@ def bearing_off_heading_rad(agent_xy_m: ArrayLike, heading_rad: float, others_xy
     """
     d = np.asarray(others_xy_m, dtype=np.float64).reshape(-1, 2) - np.asarray(agent_xy_m, dtype=np.float64).reshape(2)
     return np.abs(np.remainder(np.arctan2(d[:, 1], d[:, 0]) - heading_rad + np.pi, 2 * np.pi) - np.pi)
+
+
+def in_view(agent_xy_m: ArrayLike, heading_rad: float, others_xy_m: ArrayLike, half_fov_rad: float,
+            range_m: float) -> np.ndarray:
+    """Which others a camera at the agent, looking along its heading, sees: centre nearer than ``range_m``
+    and at most ``half_fov_rad`` off the heading (:func:`bearing_off_heading_rad`).
+
+    Args:
+        agent_xy_m: (2,) metres; heading_rad: radians; others_xy_m: (K, 2) or (2,) metres;
+        half_fov_rad: half the horizontal field of view, radians; range_m: metres.
+
+    Returns:
+        (K,) bool.
+    """
+    others = np.asarray(others_xy_m, dtype=np.float64).reshape(-1, 2)
+    near = np.hypot(*(others - np.asarray(agent_xy_m, dtype=np.float64).reshape(2)).T) < range_m
+    return near & (bearing_off_heading_rad(agent_xy_m, heading_rad, others) <= half_fov_rad)

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from common.geometry import bearing_off_heading_rad
+from common.geometry import bearing_off_heading_rad, in_view
 from evaluate.types import EpisodeSpec, StepState
 
 
@@ -59,8 +59,7 @@ class ContactSight:
         if key not in keys:
             return False
         other = state.crowd.positions_m[keys.index(key)]
-        near = float(np.hypot(*(other - state.position_m))) < self.max_range_m
-        return near and bearing_rad(state.position_m, state.heading_rad, other) <= self.half_fov_rad
+        return bool(in_view(state.position_m, state.heading_rad, other, self.half_fov_rad, self.max_range_m)[0])
 
     def result(self) -> dict[str, float]:
         in_view = behind = 0

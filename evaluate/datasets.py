@@ -23,16 +23,14 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Any
 
-from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf import DictConfig
 
 from common.errors import ConfigError, InputFileError
 from common.hashing import sha256_file
 from common.storage import Location, is_file, join
-from factory.config import SceneConfig
-from factory.dataset.manifest import MANIFEST_NAME, read_manifest
+from factory.dataset.manifest import MANIFEST_NAME, read_manifest, recorded_config
 from factory.dataset.reader import select_shards
 from factory.run.pipeline import build_population
 from factory.scene.load import Scene, load_scene
@@ -43,8 +41,6 @@ if TYPE_CHECKING:
     from train.checkpoint import SeenDataset
 
 log = logging.getLogger(__name__)
-# What the evaluator reads of a manifest's recorded factory config (besides ``scene``).
-_RECORDED_KEYS: Final = ("agents", "seed", "test_fraction", "rate_hz", "camera", "humans", "select")
 
 
 @dataclass(frozen=True)
@@ -117,7 +113,7 @@ def open_dataset(location: Location, cfg: DictConfig, data_root: Path) -> EvalDa
         raise InputFileError(location, "no manifest.json, not a finished factory dataset (make it with "
                                        "python -m factory.run, or set datasets.root / datasets.names)")
     manifest = read_manifest(location)
-    recorded = _recorded_config(manifest, where)
+    recorded = recorded_config(manifest, where, purpose="evaluate")
     _check_matches(recorded, cfg, str(location))
     scene = load_scene(recorded.scene, data_root)
     _check_inputs(manifest.get("inputs", {}), scene.inputs, str(location), data_root)
@@ -129,21 +125,6 @@ def open_dataset(location: Location, cfg: DictConfig, data_root: Path) -> EvalDa
     )
     _check_split(manifest, dataset, cfg.episodes.split, recorded)
     return dataset
-
-
-def _recorded_config(manifest: dict[str, Any], where: Location) -> DictConfig:
-    """The factory run's recorded config, its ``scene`` typed by the factory's schema."""
-    try:
-        recorded = OmegaConf.create(manifest["config"])
-        missing = [key for key in _RECORDED_KEYS if key not in recorded]
-        if missing:
-            raise KeyError(f"no config.{missing[0]}")
-        recorded.scene = OmegaConf.merge(OmegaConf.structured(SceneConfig), manifest["config"]["scene"])
-    except (KeyError, TypeError, OmegaConfBaseException) as exc:
-        problem = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise InputFileError(where, f"config does not describe a dataset this code can evaluate ({problem}); "
-                                    "re-render it with python -m factory.run") from None
-    return recorded
 
 
 def _check_matches(recorded: DictConfig, cfg: DictConfig, location: str) -> None:

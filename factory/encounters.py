@@ -31,13 +31,11 @@ from pathlib import Path
 from typing import Final
 
 import numpy as np
-from omegaconf import OmegaConf
 
 from common.errors import FactoryError
-from common.geometry import bearing_off_heading_rad
+from common.geometry import in_view
 from common.paths import resolve_data_root
-from factory.config import SceneConfig
-from factory.dataset.manifest import read_manifest
+from factory.dataset.manifest import manifest_location, read_manifest, recorded_config
 from factory.dataset.reader import dataset_dir
 from factory.run.pipeline import build_population
 from factory.scene.load import load_scene
@@ -90,13 +88,11 @@ def nearest_in_view(
 ) -> int:
     """Index of the nearest of ``others_xy_m`` (K, 2) in view of an agent at ``xy_m`` facing ``heading_rad``,
     or -1 if none is (centre distance below ``range_m``, bearing at most ``half_fov_rad``)."""
-    if not len(others_xy_m):
-        return -1
-    dist = np.hypot(*(others_xy_m - xy_m).T)
-    seen = (dist < range_m) & (bearing_off_heading_rad(xy_m, heading_rad, others_xy_m) <= half_fov_rad)
+    seen = in_view(xy_m, heading_rad, others_xy_m, half_fov_rad, range_m)
     if not seen.any():
         return -1
-    return int(np.flatnonzero(seen)[np.argmin(dist[seen])])
+    dist = np.hypot(*(others_xy_m[seen] - xy_m).T)
+    return int(np.flatnonzero(seen)[np.argmin(dist)])
 
 
 def _band(distance_m: float, range_m: float) -> str:
@@ -177,8 +173,7 @@ def dataset_encounters(path: str | Path, split: str = "train", data_root: str | 
         FactoryError: not a finished dataset, or its scene's raw inputs are missing or malformed.
     """
     root = dataset_dir(path)
-    recorded_cfg = OmegaConf.create(read_manifest(root)["config"])
-    recorded_cfg.scene = OmegaConf.merge(OmegaConf.structured(SceneConfig), recorded_cfg.scene)
+    recorded_cfg = recorded_config(read_manifest(root), manifest_location(root))
     scene = load_scene(recorded_cfg.scene, resolve_data_root(data_root))
     world, recorded, _ = build_population(recorded_cfg, scene)
     result = encounter_groups(world, recorded, float(recorded_cfg.rate_hz), float(recorded_cfg.camera.hfov_deg),

@@ -30,6 +30,9 @@ from common.paths import REPO_ROOT
 from common.storage import Location, base_name, is_remote, join, read_bytes
 
 MANIFEST_NAME: Final = "manifest.json"
+# What rebuilding a dataset's world from its manifest reads of the recorded factory config (besides ``scene``):
+# factory.run.pipeline.build_population's keys, and the camera.
+RECORDED_KEYS: Final = ("agents", "seed", "test_fraction", "rate_hz", "camera", "humans", "select")
 FORMAT: Final = "socnav-factory-dataset"
 FORMAT_VERSION: Final = 1
 
@@ -137,3 +140,34 @@ def read_manifest(path: Location) -> dict[str, Any]:
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         raise InputFileError(path, f"not a {FORMAT} manifest")
     return manifest
+
+
+def recorded_config(manifest: dict[str, Any], where: Location, purpose: str = "read") -> Any:
+    """The factory run's recorded config (a DictConfig), its ``scene`` typed by the factory's schema.
+
+    Args:
+        manifest: a :func:`read_manifest` result.
+        where: its location, for the error.
+        purpose: what the caller does with it, for the error ("this code can <purpose>").
+
+    Raises:
+        InputFileError: the config lacks one of :data:`RECORDED_KEYS` or ``scene``, or its scene does not
+            type (a key this code does not know).
+    """
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    from common.errors import InputFileError
+    from factory.config import SceneConfig
+
+    try:
+        recorded = OmegaConf.create(manifest["config"])
+        missing = [key for key in RECORDED_KEYS if key not in recorded]
+        if missing:
+            raise KeyError(f"no config.{missing[0]}")
+        recorded.scene = OmegaConf.merge(OmegaConf.structured(SceneConfig), manifest["config"]["scene"])
+    except (KeyError, TypeError, OmegaConfBaseException) as exc:
+        problem = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputFileError(where, f"config does not describe a dataset this code can {purpose} ({problem}); "
+                                    "re-render it with python -m factory.run") from None
+    return recorded

@@ -83,3 +83,9 @@ def test_command_on_a_rendered_real_dataset(tmp_path: Path, capsys: pytest.Captu
     assert counted == numbers["frames"] > 0
     assert main([str(tmp_path / "missing")]) == 2
     assert "error:" in capsys.readouterr().err
+    manifest = json.loads((dataset / "manifest.json").read_text())
+    del manifest["config"]["rate_hz"]
+    (dataset / "manifest.json").write_text(json.dumps(manifest))
+    assert main([str(dataset)]) == 2
+    assert "manifest.json: config does not describe a dataset this code can read ('no config.rate_hz')" in \
+        capsys.readouterr().err
