@@ -54,6 +54,12 @@ report:
   video_every: 2        # control steps per GIF frame
   video_width_px: 480   # width of the top-view half of a GIF frame
 
+rollouts:               # python -m evaluate.rollouts only (conf/rollouts.yaml): episodes recorded as a dataset
+  out_root: null        # each dataset's into <out_root>/<dataset>-<policy>-<split>; null = datasets.root
+  unit_episodes: 16     # episodes per committed block (an interrupted run resumes after the last one)
+  png_compression: 3    # the factory's writer.png_compression
+  overwrite: false
+
 checkpoint: null        # a checkpoint file, a training run / multirun dir, or a list of them
 data_root: ${oc.env:SOCNAV_DATA_ROOT,null}  # the raw data; null = ../shared/data next to the repo
 out_dir: null           # null = <hydra run dir>/report

@@ -94,6 +94,16 @@ class ReportConfig:
 
 
 @dataclass
+class RolloutsConfig:
+    """``python -m evaluate.rollouts`` only (:mod:`evaluate.rollouts`): where each dataset's recorded episodes go."""
+
+    out_root: str | None = MISSING  # <out_root>/<dataset>-<policy>-<split>; None = datasets.root
+    unit_episodes: int = MISSING  # episodes per committed block (the grain of resume)
+    png_compression: int = MISSING  # zlib level 0-9 of the depth PNGs (lossless at any level)
+    overwrite: bool = MISSING  # replace an output dataset made with another config
+
+
+@dataclass
 class EvaluateConfig:
     """Top-level ``python -m evaluate.run`` config."""
 
@@ -104,6 +114,7 @@ class EvaluateConfig:
     metrics: MetricsConfig = field(default_factory=MetricsConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     report: ReportConfig = field(default_factory=ReportConfig)
+    rollouts: RolloutsConfig = field(default_factory=RolloutsConfig)
     policies: dict[str, PolicyConfig] = field(default_factory=dict)  # the ``policies`` group's selected options
     # A path or a list of paths (ablation table); OmegaConf 2.3 has no Union[str, list[str]].
     checkpoint: Any = MISSING

@@ -36,6 +36,7 @@ from evaluate.metrics import Measure
 from evaluate.policies.base import Policy
 from evaluate.replay import CrowdReplay
 from evaluate.types import CrowdFrame, EpisodeRecord, EpisodeRules, EpisodeSpec, Observation, StepState
+from factory.render.camera import depth_to_mm
 from factory.render.humans import gait_phase_rad
 from factory.render.world import HumanPose, World
 from factory.sources.population import PosedTrack, gait_offset_rad
@@ -136,6 +137,7 @@ def run_episode(
     measures: Mapping[str, Measure],
     world: World | None = None,
     video_every: int = 0,
+    keep_depth: bool = False,
 ) -> EpisodeRecord:
     """Run one policy on one episode (see the module docstring).
 
@@ -148,27 +150,29 @@ def run_episode(
         world: the scene's PyBullet world; required when the policy needs depth or a video is
             recorded; the agent's body is placed in it at every step.
         video_every: record the depth view every this many steps (0 = no video).
+        keep_depth: render the depth view at every step and keep it (``EpisodeRecord.depth_mm``,
+            :mod:`evaluate.rollouts`), whatever the policy needs.
 
     Returns:
         The record, with every measure's result merged into ``metrics``.
     """
-    if (policy.needs_depth or video_every) and world is None:
+    if (policy.needs_depth or video_every or keep_depth) and world is None:
         raise ValueError(f"policy {policy.label}: depth views need a World")
     cpu0, wall0 = time.process_time(), time.perf_counter()
     policy.reset(spec)
     for measure in measures.values():
         measure.reset(spec)
     agent = _Agent(spec.gt_positions_m[0].copy(), spec.gt_velocities_mps[0].copy(), float(spec.gt_headings_rad[0]))
-    trace = _Trace(gait_offset_rad(spec.key))
+    trace = _Trace(gait_offset_rad(spec.key), world.camera.max_range_m if world is not None else 0.0)
     step = 0
     while True:
         crowd = replay.at(spec.first_frame + step, exclude=spec.key)
         recording = video_every > 0 and step % video_every == 0
-        depth = _depth_view(world, crowd, agent, rules, trace.gait_offset, policy.needs_depth or recording)
+        depth = _depth_view(world, crowd, agent, rules, trace.gait_offset, policy.needs_depth or recording or keep_depth)
         state = StepState(step, step * spec.dt_s, agent.position_m.copy(), crowd, agent.heading_rad)
         for measure in measures.values():
             measure.update(state)
-        trace.add(step, agent, depth if recording else None, world)
+        trace.add(step, agent, depth if recording else None, depth if keep_depth else None)
         reason = rules.end_reason(spec, step, agent.position_m, trace.positions[-2] if step else None)
         if reason is not None:
             break
@@ -189,17 +193,22 @@ class _Trace:
     """What an episode leaves behind: positions, headings and the recorded depth frames."""
 
     gait_offset: float
+    max_range_m: float  # the camera's (0 without a world)
     positions: list[np.ndarray] = field(default_factory=list)
     headings: list[float] = field(default_factory=list)
     video_steps: list[int] = field(default_factory=list)
     video_depth: list[np.ndarray] = field(default_factory=list)
+    depth_mm: list[np.ndarray] = field(default_factory=list)
 
-    def add(self, step: int, agent: _Agent, depth_m: np.ndarray | None, world: World | None) -> None:
+    def add(self, step: int, agent: _Agent, video_m: np.ndarray | None, kept_m: np.ndarray | None) -> None:
+        """Record step ``step``; ``video_m`` / ``kept_m``: its (H, W) depth, metres, for the video / kept."""
         self.positions.append(agent.position_m.copy())
         self.headings.append(agent.heading_rad)
-        if depth_m is not None:
+        if video_m is not None:
             self.video_steps.append(step)
-            self.video_depth.append(_depth_to_uint8(depth_m, world.camera.max_range_m))
+            self.video_depth.append(_depth_to_uint8(video_m, self.max_range_m))
+        if kept_m is not None:
+            self.depth_mm.append(depth_to_mm(kept_m, self.max_range_m))
 
     def record(self, label: str, index: int, end: str, metrics: dict[str, float], cpu_s: float,
                wall_s: float) -> EpisodeRecord:
@@ -208,6 +217,7 @@ class _Trace:
             end=end, metrics=metrics, video_steps=np.array(self.video_steps, np.int64),
             video_depth=np.stack(self.video_depth) if self.video_depth else np.zeros((0, 0, 0), np.uint8),
             cpu_s=cpu_s, wall_s=wall_s,
+            depth_mm=np.stack(self.depth_mm) if self.depth_mm else np.zeros((0, 0, 0), np.uint16),
         )
 
 

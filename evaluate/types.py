@@ -234,6 +234,8 @@ class EpisodeRecord:
         video_steps: (F,) steps of the recorded depth frames.
         video_depth: (F, H, W) uint8 depth frames, 255 = ``max_range_m`` (empty if not recorded).
         cpu_s, wall_s: process CPU and wall time of the episode, seconds.
+        depth_mm: (K + 1, H, W) uint16 depth millimetres of every step (``keep_depth``; else empty), as
+            the factory writes them (:func:`factory.render.camera.depth_to_mm`).
     """
 
     policy: str
@@ -246,6 +248,7 @@ class EpisodeRecord:
     video_depth: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0), np.uint8))
     cpu_s: float = 0.0
     wall_s: float = 0.0
+    depth_mm: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0), np.uint16))
 
 
 @dataclass(frozen=True)

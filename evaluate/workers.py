@@ -71,6 +71,7 @@ class EvalSpec:
         planner: the global path settings of the scene contexts.
         social_radii_m, social_costs: social score circles.
         video_episodes: indices of the episodes recorded as videos; video_every: steps per frame.
+        keep_depth: render and keep every step's depth view in the records (:mod:`evaluate.rollouts`).
     """
 
     scenes: dict[str, SceneSpec]
@@ -84,6 +85,7 @@ class EvalSpec:
     social_costs: tuple[float, ...]
     video_episodes: frozenset[int] = frozenset()
     video_every: int = 2
+    keep_depth: bool = False
 
 
 @dataclass(frozen=True)
@@ -152,12 +154,13 @@ class EvalWorker:
         runtime = self._runtime
         policy = runtime.policy(task.policy)
         video = self.spec.video_every if episode.index in self.spec.video_episodes else 0
-        world = runtime.get_world() if (policy.needs_depth or video) else None
+        world = runtime.get_world() if (policy.needs_depth or video or self.spec.keep_depth) else None
         measures = standard_measures(
             runtime.context.body_radius_m, self.spec.rules, self.spec.social_radii_m, self.spec.social_costs,
             runtime.contact, self.spec.camera.hfov_deg, self.spec.camera.max_range_m,
         )
-        return run_episode(episode, policy, runtime.replay, self.spec.rules, measures, world, video)
+        return run_episode(episode, policy, runtime.replay, self.spec.rules, measures, world, video,
+                           self.spec.keep_depth)
 
     def close(self) -> None:
         if self._runtime is not None:

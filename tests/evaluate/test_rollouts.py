@@ -1,0 +1,101 @@
+"""``python -m evaluate.rollouts``: ORCA's closed-loop episodes on the tiny datasets, recorded as a dataset the
+factory's checks pass, that holds exactly the evaluator's ORCA runs, whatever the worker count, and that the
+trainer fine-tunes on."""
+
+from __future__ import annotations
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from common.errors import ConfigError, FactoryError
+from common.paths import compose_config
+from evaluate.config import register_configs
+from evaluate.evaluation import run_evaluation
+from evaluate.rollouts import record_rollouts
+from factory.check.dataset import check_dataset
+from factory.dataset.reader import iter_trajectories
+from tests.evaluate.conftest import TINY_CAMERA
+
+EPISODES = 3
+
+
+def compose_rollouts(root: Path, out_root: Path, *overrides: str):
+    register_configs()
+    return compose_config("rollouts", [*TINY_CAMERA, f"datasets.root={root}", "datasets.names=[hotel-real]",
+                                       f"episodes.max_episodes={EPISODES}", f"rollouts.out_root={out_root}",
+                                       "rollouts.unit_episodes=2", "progress=false", *overrides])
+
+
+@pytest.fixture(scope="module")
+def recorded(datasets_root, tmp_path_factory) -> Path:
+    out_root = tmp_path_factory.mktemp("rollouts")
+    (report,) = record_rollouts(compose_rollouts(datasets_root, out_root))
+    assert report.state == "written" and report.episodes == EPISODES
+    return report.out_dir
+
+
+def test_rollouts_pass_the_factory_checks_and_describe_themselves(recorded: Path) -> None:
+    assert recorded.name == "hotel-real-orca-train"
+    report = check_dataset(recorded)
+    assert report.ok, report.text()
+    manifest = json.loads((recorded / "manifest.json").read_text())
+    assert manifest["config"]["scene"]["name"] == "hotel"
+    assert manifest["config"]["rollouts"]["policy"] == "orca"
+    assert manifest["config"]["rollouts"]["episodes"]["split"] == "train"
+    assert set(manifest["totals"]["by_source"]) == {"synthetic"} and set(manifest["totals"]["by_split"]) == {"train"}
+    assert sum(v for k, v in manifest["warnings"].items() if k.startswith("episodes_ended_")) == EPISODES
+
+
+def test_rollouts_hold_the_evaluators_orca_episodes(recorded: Path, datasets_root: Path, evaluate_cfg,
+                                                    tmp_path: Path) -> None:
+    cfg = evaluate_cfg("policies=[orca]", "datasets.names=[hotel-real]", "episodes.split=train",
+                       f"episodes.max_episodes={EPISODES}", "report.videos=0", "report.plots=false")
+    result = run_evaluation(cfg, tmp_path / "report")
+    trajectories = {t.meta.ped_id: t for t in iter_trajectories(recorded)}
+    assert sorted(trajectories) == sorted(e.ped_id for e in result.episodes)
+    for episode, record in zip(result.episodes, result.records):
+        traj = trajectories[episode.ped_id]
+        meta = traj.meta
+        np.testing.assert_array_equal(np.stack([meta.x_m, meta.y_m], axis=1), record.positions_m)
+        np.testing.assert_array_equal(meta.heading_rad, record.headings_rad)
+        np.testing.assert_allclose(meta.goal_m, episode.goal_m)
+        assert meta.frame[0] == episode.first_frame and meta.source == "synthetic" and meta.split == "train"
+        assert meta.outcome == ("goal" if record.end in ("success", "arrived", "passed") else "timeout")
+        # the velocities are the factory's convention (np.gradient of the positions), not the raw steps
+        np.testing.assert_allclose(meta.vx_mps, np.gradient(meta.x_m, 0.1), atol=1e-12)
+        assert traj.depth_mm.shape == (meta.n_frames, 48, 64)
+        assert traj.depth_mm.min() < 7000  # something is seen in every episode (the ground, at least)
+
+
+def test_two_workers_write_the_same_bytes_and_the_same_command_is_complete(recorded: Path, datasets_root: Path,
+                                                                           tmp_path: Path) -> None:
+    (again,) = record_rollouts(compose_rollouts(datasets_root, tmp_path, "workers=2"))
+    for path in sorted(recorded.iterdir()):
+        assert path.read_bytes() == (again.out_dir / path.name).read_bytes(), path.name
+    (done,) = record_rollouts(compose_rollouts(datasets_root, tmp_path, "workers=2"))
+    assert done.state == "already complete" and done.episodes == EPISODES
+    with pytest.raises(FactoryError, match="episodes.max_episodes"):
+        record_rollouts(compose_rollouts(datasets_root, tmp_path, "episodes.max_episodes=2"))
+
+
+def test_bad_settings_name_their_key(datasets_root: Path, tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="rollouts.unit_episodes"):
+        record_rollouts(compose_rollouts(datasets_root, tmp_path, "rollouts.unit_episodes=0"))
+    with pytest.raises(ConfigError, match="policies"):
+        record_rollouts(compose_rollouts(datasets_root, tmp_path, "policies=[orca,cv]"))
+    assert not any(tmp_path.iterdir())  # nothing written
+
+
+def test_the_trainer_fine_tunes_on_rollouts(recorded: Path, tmp_path: Path) -> None:
+    from tests.train.conftest import TINY_TRAIN, compose_train
+    from train.trainer import train
+
+    cfg = compose_train([*TINY_TRAIN, f"data.root={recorded.parent}", "stages.pretrain.enabled=false",
+                         f"stages.finetune.datasets=[{recorded.name}]", "stages.finetune.source=synthetic",
+                         f"out_dir={tmp_path / 'run'}", "data.val_fraction=0.34"])
+    report = train(copy.deepcopy(cfg))
+    assert report.stages["finetune"]["status"] == "done" and report.policy_path.is_file()
