@@ -55,7 +55,9 @@ report:
   video_width_px: 480   # width of the top-view half of a GIF frame
 
 rollouts:               # python -m evaluate.rollouts only (conf/rollouts.yaml): episodes recorded as a dataset
-  out_root: null        # each dataset's into <out_root>/<dataset>-<policy>-<split>; null = datasets.root
+  out_root: null        # each dataset's into <out_root>/<dataset>-<name>; null = datasets.root
+  name: null            # null = <policy>[-<label_policy>]-<split>, e.g. orca-train
+  label_policy: null    # e.g. orca (also in policies): its velocity in each visited state is the target (DAgger)
   unit_episodes: 16     # episodes per committed block (an interrupted run resumes after the last one)
   png_compression: 3    # the factory's writer.png_compression
   overwrite: false

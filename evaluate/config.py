@@ -97,7 +97,9 @@ class ReportConfig:
 class RolloutsConfig:
     """``python -m evaluate.rollouts`` only (:mod:`evaluate.rollouts`): where each dataset's recorded episodes go."""
 
-    out_root: str | None = MISSING  # <out_root>/<dataset>-<policy>-<split>; None = datasets.root
+    out_root: str | None = MISSING  # <out_root>/<dataset>-<name>; None = datasets.root
+    name: str | None = MISSING  # None = <policy>[-<label_policy>]-<split>
+    label_policy: str | None = MISSING  # a policy of ``policies`` whose velocity at each step is the target
     unit_episodes: int = MISSING  # episodes per committed block (the grain of resume)
     png_compression: int = MISSING  # zlib level 0-9 of the depth PNGs (lossless at any level)
     overwrite: bool = MISSING  # replace an output dataset made with another config

@@ -138,6 +138,7 @@ def run_episode(
     world: World | None = None,
     video_every: int = 0,
     keep_depth: bool = False,
+    label_policy: Policy | None = None,
 ) -> EpisodeRecord:
     """Run one policy on one episode (see the module docstring).
 
@@ -152,6 +153,8 @@ def run_episode(
         video_every: record the depth view every this many steps (0 = no video).
         keep_depth: render the depth view at every step and keep it (``EpisodeRecord.depth_mm``,
             :mod:`evaluate.rollouts`), whatever the policy needs.
+        label_policy: a second policy (reset here) asked at every step what it would do in the agent's state,
+            capped as the agent's; its answers are ``EpisodeRecord.label_velocities_mps`` (DAgger-style labels).
 
     Returns:
         The record, with every measure's result merged into ``metrics``.
@@ -160,6 +163,8 @@ def run_episode(
         raise ValueError(f"policy {policy.label}: depth views need a World")
     cpu0, wall0 = time.process_time(), time.perf_counter()
     policy.reset(spec)
+    if label_policy is not None:
+        label_policy.reset(spec)
     for measure in measures.values():
         measure.reset(spec)
     agent = _Agent(spec.gt_positions_m[0].copy(), spec.gt_velocities_mps[0].copy(), float(spec.gt_headings_rad[0]))
@@ -173,13 +178,12 @@ def run_episode(
         for measure in measures.values():
             measure.update(state)
         trace.add(step, agent, depth if recording else None, depth if keep_depth else None)
+        if label_policy is not None:
+            trace.labels.append(_act(label_policy, spec, step, agent, crowd, depth, rules))
         reason = rules.end_reason(spec, step, agent.position_m, trace.positions[-2] if step else None)
         if reason is not None:
             break
-        velocity = np.asarray(policy.act(_observation(spec, step, agent, crowd, depth, policy)), float).reshape(2)
-        if policy.capped:
-            velocity = cap_speed(velocity, rules.max_speed_mps)
-        agent.advance(velocity, spec.dt_s, rules)
+        agent.advance(_act(policy, spec, step, agent, crowd, depth, rules), spec.dt_s, rules)
         step += 1
     metrics: dict[str, float] = {}
     for measure in measures.values():
@@ -199,6 +203,7 @@ class _Trace:
     video_steps: list[int] = field(default_factory=list)
     video_depth: list[np.ndarray] = field(default_factory=list)
     depth_mm: list[np.ndarray] = field(default_factory=list)
+    labels: list[np.ndarray] = field(default_factory=list)  # the label policy's velocity at each step
 
     def add(self, step: int, agent: _Agent, video_m: np.ndarray | None, kept_m: np.ndarray | None) -> None:
         """Record step ``step``; ``video_m`` / ``kept_m``: its (H, W) depth, metres, for the video / kept."""
@@ -218,7 +223,15 @@ class _Trace:
             video_depth=np.stack(self.video_depth) if self.video_depth else np.zeros((0, 0, 0), np.uint8),
             cpu_s=cpu_s, wall_s=wall_s,
             depth_mm=np.stack(self.depth_mm) if self.depth_mm else np.zeros((0, 0, 0), np.uint16),
+            label_velocities_mps=np.array(self.labels).reshape(-1, 2),
         )
+
+
+def _act(policy: Policy, spec: EpisodeSpec, step: int, agent: _Agent, crowd: CrowdFrame, depth_m: np.ndarray | None,
+         rules: EpisodeRules) -> np.ndarray:
+    """The (2,) velocity ``policy`` chooses in the agent's state, capped when the policy is."""
+    velocity = np.asarray(policy.act(_observation(spec, step, agent, crowd, depth_m, policy)), float).reshape(2)
+    return cap_speed(velocity, rules.max_speed_mps) if policy.capped else velocity
 
 
 def _observation(

@@ -11,11 +11,17 @@ where the recorded humans avoided each other, the agent here has to do all of th
 policy does closed loop. Samples are ``source: synthetic`` (a simulated walker), ``outcome`` ``goal``
 (it reached its goal) or ``timeout``; ``ped_id`` and ``group_id`` are those of the pedestrian replaced.
 
-Each dataset goes into ``<rollouts.out_root>/<dataset>-<policy>-<split>`` (``out_root`` null =
-``datasets.root``), one scene per dataset as the factory writes them: shards ``<scene>-synthetic-<split>-*.tar``
+With ``rollouts.label_policy`` (a second policy of ``policies``, e.g. ``policies=[deepsocnav,orca]
+rollouts.label_policy=orca checkpoint=...``) the other policy drives and the label policy is asked at every
+step what it would do in the agent's state; its answers are the samples' ``target_vx_mps`` /
+``target_vy_mps``, which the trainer then imitates instead of the driver's own steps: DAgger's aggregation
+(Ross et al. 2011), the expert labelling the states the learner reaches.
+
+Each dataset goes into ``<rollouts.out_root>/<dataset>-<name>`` (``out_root`` null = ``datasets.root``;
+``name`` = ``rollouts.name``, else ``<policy>[-<label policy>]-<split>``, e.g. ``hotel-real-orca-train``), one scene per dataset as the factory writes them: shards ``<scene>-synthetic-<split>-*.tar``
 and a ``manifest.json`` whose ``config`` is the source dataset's (so its split, camera and scene
-still describe it) plus ``config.rollouts`` (policy, its settings, the episode rules, the source manifest's
-sha256). The output directory follows the factory's life cycle (:mod:`factory.dataset.outdir`): blocks of
+still describe it) plus ``config.rollouts`` (policy, its settings and checkpoint's sha256, the label
+policy, the episode rules, the source manifest's sha256). The output directory follows the factory's life cycle (:mod:`factory.dataset.outdir`): blocks of
 ``rollouts.unit_episodes`` episodes are committed to ``.partial/`` as they finish, the same command
 resumes an interrupted run, another config is refused unless ``rollouts.overwrite=true``, and the manifest
 is written last. Episodes whose agent touched a pedestrian or an obstacle are kept and counted
@@ -46,7 +52,8 @@ from evaluate.config import validate_evaluate_config
 from evaluate.datasets import open_datasets
 from evaluate.episodes import episode_rules
 from evaluate.evaluation import policy_entries, prepare_scenes
-from evaluate.types import EpisodeRecord, EpisodeSpec
+from evaluate.policies.deepsocnav import check_camera
+from evaluate.types import EpisodeRecord, EpisodeSpec, PolicyEntry
 from evaluate.workers import EvalSpec, Task, run_tasks
 from factory.dataset.assemble import assemble_shards
 from factory.dataset.manifest import MANIFEST_NAME, build_manifest, code_version, manifest_bytes, read_manifest
@@ -97,6 +104,9 @@ def rollout_meta(episode: EpisodeSpec, record: EpisodeRecord, camera: CameraSpec
     if record.depth_mm.shape[0] != n or n < 2:
         raise RuntimeError(f"episode {episode.index}: {record.depth_mm.shape[0]} depth frames for {n} steps")
     velocity = np.gradient(record.positions_m.astype(np.float64), 1.0 / episode.rate_hz, axis=0)
+    labels = record.label_velocities_mps.astype(np.float64) if len(record.label_velocities_mps) else None
+    if labels is not None and len(labels) != n:
+        raise RuntimeError(f"episode {episode.index}: {len(labels)} labels for {n} steps")
     frames = episode.first_frame + np.arange(n, dtype=np.int64)
     return SampleMeta(
         schema=SCHEMA_VERSION, scene=episode.scene, source=SOURCE, split=split, ped_id=episode.ped_id,
@@ -108,11 +118,18 @@ def rollout_meta(episode: EpisodeSpec, record: EpisodeRecord, camera: CameraSpec
         y_m=record.positions_m[:, 1].astype(np.float64), vx_mps=velocity[:, 0],
         vy_mps=velocity[:, 1], heading_rad=record.headings_rad.astype(np.float64),
         min_depth_m=record.depth_mm.reshape(n, -1).min(axis=1) / 1000.0,
+        target_vx_mps=labels[:, 0] if labels is not None else None,
+        target_vy_mps=labels[:, 1] if labels is not None else None,
     )
 
 
+def _file_sha256(path: str) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def rollouts_dir(cfg: DictConfig, dataset_location: str, policy: str) -> Path:
-    """Where one source dataset's rollouts go: ``<out_root>/<dataset>-<policy>-<split>``.
+    """Where one source dataset's rollouts go: ``<out_root>/<dataset>-<name>``, ``name`` being
+    ``rollouts.name`` or ``<policy>[-<label policy>]-<split>``.
 
     Raises:
         ConfigError: a remote ``out_root`` (rollouts are written locally; copy them up afterwards).
@@ -120,13 +137,20 @@ def rollouts_dir(cfg: DictConfig, dataset_location: str, policy: str) -> Path:
     root = cfg.rollouts.out_root or cfg.datasets.root
     if is_remote(root):
         raise ConfigError("rollouts.out_root", f"{root} is remote; rollouts are written to a local directory")
-    return Path(root).expanduser().resolve() / f"{base_name(dataset_location)}-{policy}-{cfg.episodes.split}"
+    label = cfg.rollouts.label_policy
+    name = cfg.rollouts.name or "-".join([policy, *([label] if label else []), cfg.episodes.split])
+    return Path(root).expanduser().resolve() / f"{base_name(dataset_location)}-{name}"
 
 
-def _config_record(cfg: DictConfig, manifest: dict[str, Any], manifest_sha256: str, policy: str) -> dict[str, Any]:
+def _config_record(cfg: DictConfig, manifest: dict[str, Any], manifest_sha256: str, driver: PolicyEntry
+                   ) -> dict[str, Any]:
     """The output manifest's ``config``: the source dataset's, plus what made the rollouts."""
+    label = cfg.rollouts.label_policy
     made = {
-        "policy": policy, "settings": OmegaConf.to_container(cfg.policies[policy], resolve=True),
+        "policy": driver.name, "settings": OmegaConf.to_container(cfg.policies[driver.name], resolve=True),
+        "checkpoint": driver.checkpoint and _file_sha256(driver.checkpoint),
+        "label_policy": label,
+        "label_settings": None if label is None else OmegaConf.to_container(cfg.policies[label], resolve=True),
         "episodes": OmegaConf.to_container(cfg.episodes, resolve=True),
         "planner": OmegaConf.to_container(cfg.planner, resolve=True),
         "source_manifest_sha256": manifest_sha256,
@@ -138,35 +162,45 @@ def record_rollouts(cfg: DictConfig) -> list[RolloutsReport]:
     """Record every dataset's episodes (module docstring); one report per dataset.
 
     Raises:
-        ConfigError: a policy that needs a checkpoint, more than one policy, a bad ``rollouts`` setting.
+        ConfigError: not exactly one driving policy, a label policy not among ``policies``, a bad
+            ``rollouts`` setting, a checkpoint made for another camera.
         FactoryError: bad datasets (as the evaluator's), an output directory holding something else.
     """
     validate_evaluate_config(cfg)
-    if len(cfg.policies) != 1:
-        raise ConfigError("policies", f"record one policy at a time, got {list(cfg.policies)}")
+    label = cfg.rollouts.label_policy
+    if label is not None and label not in cfg.policies:
+        raise ConfigError("rollouts.label_policy", f"{label!r} is not among policies={list(cfg.policies)} (add it)")
     entries = policy_entries(cfg)
-    if len(entries) != 1 or entries[0].checkpoint is not None:
-        raise ConfigError("policies", "record a policy without a checkpoint (orca, sfm, gt or cv)")
+    drivers = [e for e in entries if e.name != label]
+    if len(drivers) != 1:
+        raise ConfigError("policies", f"record one driving policy at a time (besides rollouts.label_policy), got "
+                                      f"{[e.label for e in drivers]}")
     if cfg.rollouts.unit_episodes < 1:
         raise ConfigError("rollouts.unit_episodes", f"must be >= 1, got {cfg.rollouts.unit_episodes}")
+    driver = drivers[0]
     camera = CameraSpec.from_config(cfg.camera)
-    datasets = open_datasets(cfg, resolve_data_root(cfg.data_root))
-    scenes, _, episodes, _ = prepare_scenes(cfg, datasets, resolve_data_root(cfg.data_root))
+    if driver.checkpoint is not None:
+        from train.checkpoint import read_checkpoint  # torch: only with a checkpoint
+
+        check_camera(read_checkpoint(driver.checkpoint).inputs, camera, driver.checkpoint)
+    data_root = resolve_data_root(cfg.data_root)
+    datasets = open_datasets(cfg, data_root)
+    scenes, _, episodes, _ = prepare_scenes(cfg, datasets, data_root)
     spec = EvalSpec(
-        scenes=scenes, episodes=tuple(episodes), policies={entries[0].label: entries[0]}, rules=episode_rules(cfg),
+        scenes=scenes, episodes=tuple(episodes), policies={e.label: e for e in entries}, rules=episode_rules(cfg),
         camera=camera, humans=OmegaConf.to_object(cfg.humans), planner=OmegaConf.to_object(cfg.planner),
         social_radii_m=tuple(cfg.metrics.social_radii_m), social_costs=tuple(cfg.metrics.social_costs),
-        keep_depth=True,
+        keep_depth=True, label_policy=label,
     )
     reports = []
     for dataset in datasets:
         mine = [e for e in episodes if e.scene == dataset.name]
-        out_dir = rollouts_dir(cfg, dataset.location, entries[0].label)
+        out_dir = rollouts_dir(cfg, dataset.location, driver.label)
         manifest_data = read_bytes(join(dataset.location, MANIFEST_NAME))
-        config = _config_record(cfg, read_manifest(dataset.location), hashlib.sha256(manifest_data).hexdigest(), entries[0].label)
+        manifest = read_manifest(dataset.location)
+        config = _config_record(cfg, manifest, hashlib.sha256(manifest_data).hexdigest(), driver)
         with exclusive_out_dir(out_dir):
-            reports.append(_record_dataset(cfg, spec, entries[0].label, mine, out_dir, config,
-                                           read_manifest(dataset.location)["inputs"]))
+            reports.append(_record_dataset(cfg, spec, driver.label, mine, out_dir, config, manifest["inputs"]))
         log.info("%s: %s", dataset.name, reports[-1].summary())
     return reports
 

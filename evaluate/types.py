@@ -236,6 +236,7 @@ class EpisodeRecord:
         cpu_s, wall_s: process CPU and wall time of the episode, seconds.
         depth_mm: (K + 1, H, W) uint16 depth millimetres of every step (``keep_depth``; else empty), as
             the factory writes them (:func:`factory.render.camera.depth_to_mm`).
+        label_velocities_mps: (K + 1, 2) what a label policy would have done at each step, m/s (empty without one).
     """
 
     policy: str
@@ -249,6 +250,7 @@ class EpisodeRecord:
     cpu_s: float = 0.0
     wall_s: float = 0.0
     depth_mm: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0), np.uint16))
+    label_velocities_mps: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 @dataclass(frozen=True)

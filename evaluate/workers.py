@@ -72,6 +72,8 @@ class EvalSpec:
         social_radii_m, social_costs: social score circles.
         video_episodes: indices of the episodes recorded as videos; video_every: steps per frame.
         keep_depth: render and keep every step's depth view in the records (:mod:`evaluate.rollouts`).
+        label_policy: label (in ``policies``) of a policy asked at every step of every task what it would do
+            (:func:`evaluate.episodes.run_episode`), or None.
     """
 
     scenes: dict[str, SceneSpec]
@@ -86,6 +88,7 @@ class EvalSpec:
     video_episodes: frozenset[int] = frozenset()
     video_every: int = 2
     keep_depth: bool = False
+    label_policy: str | None = None
 
 
 @dataclass(frozen=True)
@@ -159,8 +162,9 @@ class EvalWorker:
             runtime.context.body_radius_m, self.spec.rules, self.spec.social_radii_m, self.spec.social_costs,
             runtime.contact, self.spec.camera.hfov_deg, self.spec.camera.max_range_m,
         )
+        labeller = runtime.policy(self.spec.label_policy) if self.spec.label_policy else None
         return run_episode(episode, policy, runtime.replay, self.spec.rules, measures, world, video,
-                           self.spec.keep_depth)
+                           self.spec.keep_depth, labeller)
 
     def close(self) -> None:
         if self._runtime is not None:

@@ -23,7 +23,9 @@ Coordinate systems (``data.coordinates``, stored in checkpoints; :func:`step_fea
 
 The target (:func:`velocity_targets`) is ``v_{t+1}`` (the paper), or with ``data.target_steps`` k > 1 the
 mean velocity over the next k steps (``v_{t+1} .. v_{t+k}``, fewer at the end of a trajectory), in the
-same frame as the features.
+same frame as the features. A sample with expert labels (``target_vx_mps``, ``target_vy_mps``: DAgger-style
+rollouts, :mod:`evaluate.rollouts`) is trained towards the label of frame ``t`` (the mean of ``t .. t+k-1``)
+instead: what the expert would have done where the driving policy was.
 """
 
 from __future__ import annotations
@@ -71,16 +73,28 @@ def step_features(coordinates: str, normaliser: PositionNormaliser, xy_m: np.nda
     return np.stack([distance, features[:, 2], features[:, 3], speed], axis=1).astype(np.float32)
 
 
-def velocity_targets(coordinates: str, velocity_mps: np.ndarray, heading_rad: np.ndarray, steps: int = 1) -> np.ndarray:
+def velocity_targets(coordinates: str, velocity_mps: np.ndarray, heading_rad: np.ndarray, steps: int = 1,
+                     labels_mps: Optional[np.ndarray] = None) -> np.ndarray:
     """(N, 2) float32: row ``t`` is what the window ending at frame ``t`` predicts (module docstring).
 
     Args:
         coordinates: ``world`` | ``ego`` | ``ego_speed`` (the latter two: in the heading frame of ``t``).
         velocity_mps: (N, 2) recorded velocities, m/s; heading_rad: (N,) headings.
         steps: k, the mean over ``v_{t+1} .. v_{t+k}`` (1 = ``v_{t+1}``); the last row is unused (zeros).
+        labels_mps: (N, 2) an expert's velocity chosen at each frame (a sample's ``target_v*_mps``), or None;
+            given, row ``t`` is the mean over labels ``t .. t+k-1`` (fewer at the end) instead.
     """
     velocity = np.asarray(velocity_mps, dtype=np.float64).reshape(-1, 2)
     n = len(velocity)
+    if labels_mps is not None:
+        labels = np.asarray(labels_mps, dtype=np.float64).reshape(n, 2)
+        cumulative = np.concatenate([np.zeros((1, 2)), np.cumsum(labels, axis=0)])
+        first = np.arange(n)
+        last = np.minimum(first + steps, n)
+        mean = (cumulative[last] - cumulative[first]) / (last - first)[:, None]
+        if coordinates in EGO_COORDINATES:
+            mean = rotate(mean, -np.asarray(heading_rad, dtype=np.float64))
+        return mean.astype(np.float32)
     if steps == 1:
         mean = np.concatenate([velocity[1:], np.zeros((1, 2))])  # v_{t+1}, exactly
     else:

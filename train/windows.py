@@ -92,8 +92,10 @@ def arrays_from_input_depth(
     heading = np.asarray(meta.heading_rad, dtype=np.float64)
     features = step_features(coordinates, normaliser, xy, heading, velocity, np.asarray(meta.goal_m),
                              walking_pace_mps(xy, meta.rate_hz))
-    targets = velocity_targets(coordinates, velocity, heading, target_steps)
-    world_targets = targets if coordinates == "world" else velocity_targets("world", velocity, heading, target_steps)
+    labels = meta.labels_mps
+    targets = velocity_targets(coordinates, velocity, heading, target_steps, labels)
+    world_targets = targets if coordinates == "world" else velocity_targets("world", velocity, heading, target_steps,
+                                                                          labels)
     change = np.hypot(*(world_targets.astype(np.float64) - velocity).T)  # the norm is the same in any frame
     change[-1:] = 0.0  # no window ends at the last frame
     min_p = np.minimum(meta.min_depth_m / d_max, 1.0).astype(np.float32)

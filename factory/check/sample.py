@@ -34,6 +34,7 @@ from factory.check.report import short_repr
 from factory.dataset.samples import (
     DEPTH_EXTS,
     DEPTH_TEXT_KEYWORD,
+    LABEL_FIELDS,
     META_EXT,
     OUTCOMES,
     PER_FRAME_DTYPES,
@@ -142,7 +143,7 @@ def _scalar_problems(meta: dict[str, Any], expect: Expectation, bad: set[str]) -
 def _per_frame_arrays(meta: dict[str, Any], n_frames: int, out: list[str]) -> dict[str, np.ndarray]:
     """Valid per-frame fields as float64 (``frame`` as int64) arrays; problems appended to ``out``."""
     arrays = {}
-    for name in PER_FRAME_FIELDS:
+    for name in (*PER_FRAME_FIELDS, *LABEL_FIELDS):
         if name not in meta:
             continue
         values = meta[name]
@@ -226,9 +227,13 @@ def check_meta(data: bytes, expect: Expectation) -> MetaCheck:
     result = MetaCheck(meta)
     out = result.problems
     missing = [name for name in (*SCALAR_FIELDS, *PER_FRAME_FIELDS) if name not in meta]
-    extra = sorted(set(meta) - set(SCALAR_FIELDS) - set(PER_FRAME_FIELDS))
+    extra = sorted(set(meta) - set(SCALAR_FIELDS) - set(PER_FRAME_FIELDS) - set(LABEL_FIELDS))
+    labels = [name for name in LABEL_FIELDS if name in meta]
     if missing:
         out.append(f"meta.json lacks field(s) {', '.join(missing)}")
+    if labels and len(labels) != len(LABEL_FIELDS):
+        out.append(f"meta.json has {labels[0]} without {', '.join(n for n in LABEL_FIELDS if n not in meta)} "
+                   "(the labels come in pairs)")
     if extra:
         out.append(f"meta.json has undocumented field(s) {', '.join(extra)}")
     out += _scalar_problems(meta, expect, result.bad)
@@ -253,12 +258,15 @@ def _motion_problems(arrays: dict[str, np.ndarray], rate_hz: float | None) -> li
             i = int(bad[0])
             out.append(f"meta.json {velocity}[{i}] = {arrays[velocity][i]:.6g} m/s but the positions give "
                        f"{expected[i]:.6g} m/s (np.gradient of {position} over 1 / rate_hz; {bad.size} such)")
-    speeds = np.hypot(arrays["vx_mps"], arrays["vy_mps"])
-    fast = np.flatnonzero(speeds > MAX_SPEED_MPS)
-    if fast.size:
-        i = int(fast[0])
-        out.append(f"meta.json speed at frame index {i} is {speeds[i]:.3g} m/s, faster than a pedestrian "
-                   f"({MAX_SPEED_MPS:g} m/s; {fast.size} such frames)")
+    for vx, vy, what in (("vx_mps", "vy_mps", "speed"), (*LABEL_FIELDS, "labelled speed")):
+        if not {vx, vy} <= arrays.keys():
+            continue
+        speeds = np.hypot(arrays[vx], arrays[vy])
+        fast = np.flatnonzero(speeds > MAX_SPEED_MPS)
+        if fast.size:
+            i = int(fast[0])
+            out.append(f"meta.json {what} at frame index {i} is {speeds[i]:.3g} m/s, faster than a pedestrian "
+                       f"({MAX_SPEED_MPS:g} m/s; {fast.size} such frames)")
     return out
 
 

@@ -31,6 +31,10 @@ A sample is a dict keyed by file extension (WebDataset convention), written as t
     ``vx_mps``, ``vy_mps`` (world velocity at that frame; the *next* step's velocity the policy
     learns is entry ``i + 1``), ``heading_rad`` (body/camera yaw, world frame, counter-clockwise
     from +x), ``min_depth_m`` (smallest depth in the frame, metres).
+    Optional, both or neither (:data:`LABEL_FIELDS`): ``target_vx_mps``, ``target_vy_mps``, per frame, the
+    world velocity an expert chose in the state of that frame while another policy drove the walker
+    (DAgger-style labels, :mod:`evaluate.rollouts` with ``rollouts.label_policy``); the trainer's target for
+    the window ending at frame ``i`` is then entry ``i`` instead of ``v_{i+1}``. The factory never writes them.
 
 Schema 1 (datasets made before the member was renamed) is read everywhere a dataset is read (the
 reader, ``factory.check``, the trainer, ``factory.stats``, the evaluator): its depth member is
@@ -85,13 +89,18 @@ def _per_frame(dtype: type) -> Any:
     return field(metadata={"per_frame": dtype})
 
 
+def _label(dtype: type) -> Any:
+    return field(default=None, metadata={"per_frame": dtype, "label": True})
+
+
 @dataclass(frozen=True, eq=False)
 class SampleMeta:
     """One sample's ``meta.json`` (fields and units in the module docstring).
 
     Built by the factory's workers, checked by :mod:`factory.check.sample` (against these fields and
     their types), read by the trainer and ``factory.stats``. Per-frame fields are (n_frames,)
-    arrays: ``frame`` int64, the others float64. :meth:`to_json` is the only encoder of the file.
+    arrays: ``frame`` int64, the others float64; the optional labels are None when absent (and then not
+    written). :meth:`to_json` is the only encoder of the file.
     """
 
     schema: int
@@ -117,10 +126,19 @@ class SampleMeta:
     vy_mps: np.ndarray = _per_frame(np.float64)
     heading_rad: np.ndarray = _per_frame(np.float64)
     min_depth_m: np.ndarray = _per_frame(np.float64)
+    target_vx_mps: np.ndarray | None = _label(np.float64)
+    target_vy_mps: np.ndarray | None = _label(np.float64)
 
     @property
     def key(self) -> str:
         return sample_key(self.scene, self.source, self.ped_id)
+
+    @property
+    def labels_mps(self) -> np.ndarray | None:
+        """(n_frames, 2) the expert's velocities (``target_vx_mps``, ``target_vy_mps``), or None without labels."""
+        if self.target_vx_mps is None or self.target_vy_mps is None:
+            return None
+        return np.stack([self.target_vx_mps, self.target_vy_mps], axis=-1)
 
     def __eq__(self, other: object) -> bool:
         """Equal fields (per-frame arrays element by element)."""
@@ -131,6 +149,8 @@ class SampleMeta:
         out = {name: getattr(self, name) for name in SCALAR_FIELDS}
         out["goal_m"] = [float(v) for v in self.goal_m]
         out.update({name: np.asarray(getattr(self, name)).tolist() for name in PER_FRAME_FIELDS})
+        out.update({name: np.asarray(getattr(self, name)).tolist() for name in LABEL_FIELDS
+                    if getattr(self, name) is not None})
         return out
 
     def to_json(self) -> bytes:
@@ -149,6 +169,9 @@ class SampleMeta:
         values["goal_m"] = (float(x), float(y))
         for name in PER_FRAME_FIELDS:
             values[name] = np.asarray(meta[name], dtype=PER_FRAME_DTYPES[name])
+        for name in LABEL_FIELDS:
+            if name in meta:
+                values[name] = np.asarray(meta[name], dtype=PER_FRAME_DTYPES[name])
         return cls(**values)
 
     @classmethod
@@ -157,8 +180,10 @@ class SampleMeta:
         return cls.from_dict(json.loads(data.decode("utf-8")))
 
 
-PER_FRAME_FIELDS: Final = tuple(f.name for f in fields(SampleMeta) if "per_frame" in f.metadata)
-SCALAR_FIELDS: Final = tuple(f.name for f in fields(SampleMeta) if f.name not in PER_FRAME_FIELDS)
+PER_FRAME_FIELDS: Final = tuple(f.name for f in fields(SampleMeta) if "per_frame" in f.metadata
+                                and "label" not in f.metadata)  # the required ones
+LABEL_FIELDS: Final = tuple(f.name for f in fields(SampleMeta) if "label" in f.metadata)  # optional, both or neither
+SCALAR_FIELDS: Final = tuple(f.name for f in fields(SampleMeta) if "per_frame" not in f.metadata)
 SCALAR_TYPES: Final[dict[str, type]] = {name: get_type_hints(SampleMeta)[name] for name in SCALAR_FIELDS}
 PER_FRAME_DTYPES: Final[dict[str, type]] = {
     f.name: f.metadata["per_frame"] for f in fields(SampleMeta) if "per_frame" in f.metadata

@@ -99,3 +99,28 @@ def test_the_trainer_fine_tunes_on_rollouts(recorded: Path, tmp_path: Path) -> N
                          f"out_dir={tmp_path / 'run'}", "data.val_fraction=0.34"])
     report = train(copy.deepcopy(cfg))
     assert report.stages["finetune"]["status"] == "done" and report.policy_path.is_file()
+
+
+def test_a_label_policy_labels_the_drivers_states(datasets_root: Path, evaluate_cfg, tmp_path: Path) -> None:
+    """Constant velocity drives, ORCA labels: the positions are cv's, the targets ORCA's answers there."""
+    (report,) = record_rollouts(compose_rollouts(datasets_root, tmp_path, "policies=[cv,orca]",
+                                                 "rollouts.label_policy=orca"))
+    assert report.out_dir.name == "hotel-real-cv-orca-train"
+    assert check_dataset(report.out_dir).ok
+    cfg = evaluate_cfg("policies=[cv]", "datasets.names=[hotel-real]", "episodes.split=train",
+                       f"episodes.max_episodes={EPISODES}", "report.videos=0", "report.plots=false")
+    result = run_evaluation(cfg, tmp_path / "report")
+    by_ped = {t.meta.ped_id: t.meta for t in iter_trajectories(report.out_dir)}
+    differs = 0
+    for episode, record in zip(result.episodes, result.records):
+        meta = by_ped[episode.ped_id]
+        np.testing.assert_array_equal(np.stack([meta.x_m, meta.y_m], axis=1), record.positions_m)
+        labels = meta.labels_mps
+        assert labels.shape == (meta.n_frames, 2) and np.all(np.hypot(*labels.T) <= 2.0 + 1e-9)
+        steps = np.diff(record.positions_m, axis=0) / 0.1  # what cv did at each step
+        differs += int(np.any(np.abs(labels[:-1] - steps) > 1e-6))
+    assert differs > 0  # ORCA's answers are not cv's steps (it follows its grid path, avoids)
+    manifest = json.loads((report.out_dir / "manifest.json").read_text())
+    assert manifest["config"]["rollouts"]["label_policy"] == "orca"
+    with pytest.raises(ConfigError, match="rollouts.label_policy"):
+        record_rollouts(compose_rollouts(datasets_root, tmp_path, "rollouts.label_policy=sfm"))

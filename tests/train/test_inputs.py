@@ -21,6 +21,17 @@ def test_targets_are_the_next_velocity_or_the_mean_of_the_next_k() -> None:
     np.testing.assert_allclose(turned[0], [0.0, -2.0], atol=1e-6)
 
 
+def test_labelled_targets_are_the_label_of_the_frame_or_the_mean_from_it() -> None:
+    v = np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 1.0], [4.0, 1.0]])
+    labels = np.array([[0.0, 1.0], [0.0, 2.0], [1.0, 2.0], [2.0, 2.0]])
+    heading = np.zeros(4)
+    np.testing.assert_array_equal(velocity_targets("world", v, heading, labels_mps=labels), labels)
+    np.testing.assert_allclose(velocity_targets("world", v, heading, steps=2, labels_mps=labels),
+                               [[0, 1.5], [0.5, 2], [1.5, 2], [2, 2]])  # fewer at the end
+    turned = velocity_targets("ego_pace", v, np.full(4, np.pi / 2), labels_mps=labels)  # facing +y
+    np.testing.assert_allclose(turned[0], [1.0, 0.0], atol=1e-6)  # the label is straight ahead
+
+
 def test_ego_speed_features_give_distance_bearing_and_speed() -> None:
     xy, goal = np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([0.0, 4.0])
     heading, velocity = np.array([np.pi / 2, np.pi / 2]), np.array([[0.0, 1.5], [0.3, 0.4]])

@@ -297,15 +297,26 @@ def _repeat_frame(meta: dict[str, Any], i: int) -> None:
         (lambda m: m.pop("group_id"), "meta.json lacks field(s) group_id"),
         (lambda m: m["min_depth_m"].__setitem__(0, m["min_depth_m"][0] + 0.01), "min_depth_m disagrees with depth.png16"),
         (lambda m: m.update(ped_id=7), "key does not match its meta.json (expected 'hotel_real_000007')"),
+        (lambda m: m.update(target_vx_mps=m["vx_mps"]), "meta.json has target_vx_mps without target_vy_mps"),
+        (lambda m: m.update(target_vx_mps=m["vx_mps"][:-1], target_vy_mps=m["vy_mps"]),
+         "meta.json target_vx_mps must be a list of n_frames ="),
+        (lambda m: m.update(target_vx_mps=[20.0] * len(m["vx_mps"]), target_vy_mps=m["vy_mps"]),
+         "meta.json labelled speed at frame index 0 is 20 m/s"),
     ],
     ids=["nan", "infinity", "nan-scalar", "short-list", "repeated-frame", "time", "split", "outcome", "bool",
-         "extra-field", "missing-field", "min-depth", "key"],
+         "extra-field", "missing-field", "min-depth", "key", "half-label", "short-label", "fast-label"],
 )
 def test_bad_meta_field(dataset: Path, edit: Callable[[dict[str, Any]], None], expected: str) -> None:
     edit_meta(dataset, edit)
     report = check_dataset(dataset)
     assert_found(report, SHARD, KEY, expected)
     assert len(report.problems) == 1, report.text()
+
+
+def test_a_pair_of_labels_is_valid(dataset: Path) -> None:
+    edit_meta(dataset, lambda m: m.update(target_vx_mps=m["vy_mps"], target_vy_mps=m["vx_mps"]))
+    report = check_dataset(dataset)
+    assert report.ok, report.text()
 
 
 def _teleport(meta: dict[str, Any], i: int, dx_m: float) -> None:

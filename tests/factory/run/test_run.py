@@ -15,7 +15,7 @@ from common.paths import resolve_data_root
 from factory.check.dataset import check_dataset
 from factory.dataset.manifest import read_manifest
 from factory.dataset.reader import iter_trajectories
-from factory.dataset.samples import META_EXT, PER_FRAME_FIELDS, SampleMeta
+from factory.dataset.samples import LABEL_FIELDS, META_EXT, PER_FRAME_FIELDS, SampleMeta
 from factory.dataset.shards import iter_raw_samples
 from factory.render.camera import CameraSpec
 from factory.run.pipeline import build_population, run_factory
@@ -69,7 +69,8 @@ def test_meta_json_reencodes_to_the_same_bytes(hotel5: Path) -> None:
         assert SampleMeta.from_json(data).to_json() == data
         parsed = json.loads(data)
         assert json.dumps(parsed, sort_keys=True, separators=(",", ":"), allow_nan=False).encode() == data
-        assert list(parsed) == sorted(SampleMeta.__dataclass_fields__), "exactly SampleMeta's fields"
+        # exactly SampleMeta's fields: the factory writes no labels (evaluate.rollouts with a label policy does)
+        assert list(parsed) == sorted(set(SampleMeta.__dataclass_fields__) - set(LABEL_FIELDS))
 
 
 def test_plain_webdataset_reads_the_shards(hotel5: Path) -> None:
