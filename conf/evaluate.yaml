@@ -59,6 +59,7 @@ rollouts:               # python -m evaluate.rollouts only (conf/rollouts.yaml):
   name: null            # null = <policy>[-<label_policy>]-<split>, e.g. orca-train
   label_policy: null    # e.g. orca (also in policies): its velocity in each visited state is the target (DAgger)
   unit_episodes: 16     # episodes per committed block (an interrupted run resumes after the last one)
+  id_offset: 0          # sample ped_id = the replaced pedestrian's + this (a trained stage's keys must be unique)
   png_compression: 3    # the factory's writer.png_compression
   overwrite: false
 

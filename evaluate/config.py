@@ -101,6 +101,7 @@ class RolloutsConfig:
     name: str | None = MISSING  # None = <policy>[-<label_policy>]-<split>
     label_policy: str | None = MISSING  # a policy of ``policies`` whose velocity at each step is the target
     unit_episodes: int = MISSING  # episodes per committed block (the grain of resume)
+    id_offset: int = MISSING  # added to each sample's ped_id (the replaced pedestrian's): keys unique across datasets
     png_compression: int = MISSING  # zlib level 0-9 of the depth PNGs (lossless at any level)
     overwrite: bool = MISSING  # replace an output dataset made with another config
 

@@ -9,7 +9,9 @@ positions, as every factory track's: the trainer's target ``v_{t+1}`` is then th
 policy chose at ``t`` and ``t + 1``), the goal and the depth frames. So a network can imitate an expert in the states the evaluation puts it in:
 where the recorded humans avoided each other, the agent here has to do all of the avoiding itself, as a
 policy does closed loop. Samples are ``source: synthetic`` (a simulated walker), ``outcome`` ``goal``
-(it reached its goal) or ``timeout``; ``ped_id`` and ``group_id`` are those of the pedestrian replaced.
+(it reached its goal) or ``timeout``; ``ped_id`` is the replaced pedestrian's plus ``rollouts.id_offset``
+(default 0: a stage's datasets may not share a sample key, so two rollouts of one scene trained on together,
+such as an expert's and a DAgger round's, need different offsets), ``group_id`` that pedestrian's.
 
 With ``rollouts.label_policy`` (a second policy of ``policies``, e.g. ``policies=[deepsocnav,orca]
 rollouts.label_policy=orca checkpoint=...``) the other policy drives and the label policy is asked at every
@@ -98,8 +100,9 @@ class RolloutsReport:
                 f"{self.with_obstacle_contact}; kept) in {self.wall_s:.1f} s: {self.out_dir}")
 
 
-def rollout_meta(episode: EpisodeSpec, record: EpisodeRecord, camera: CameraSpec, split: str) -> SampleMeta:
-    """The ``meta.json`` of one recorded episode (module docstring)."""
+def rollout_meta(episode: EpisodeSpec, record: EpisodeRecord, camera: CameraSpec, split: str,
+                 id_offset: int = 0) -> SampleMeta:
+    """The ``meta.json`` of one recorded episode (module docstring); ``ped_id`` = the episode's + ``id_offset``."""
     n = len(record.positions_m)
     if record.depth_mm.shape[0] != n or n < 2:
         raise RuntimeError(f"episode {episode.index}: {record.depth_mm.shape[0]} depth frames for {n} steps")
@@ -109,7 +112,7 @@ def rollout_meta(episode: EpisodeSpec, record: EpisodeRecord, camera: CameraSpec
         raise RuntimeError(f"episode {episode.index}: {len(labels)} labels for {n} steps")
     frames = episode.first_frame + np.arange(n, dtype=np.int64)
     return SampleMeta(
-        schema=SCHEMA_VERSION, scene=episode.scene, source=SOURCE, split=split, ped_id=episode.ped_id,
+        schema=SCHEMA_VERSION, scene=episode.scene, source=SOURCE, split=split, ped_id=episode.ped_id + id_offset,
         group_id=episode.group_id, goal_m=(float(episode.goal_m[0]), float(episode.goal_m[1])),
         outcome="goal" if record.end in REACHED else "timeout", rate_hz=episode.rate_hz, n_frames=n,
         width_px=camera.width_px, height_px=camera.height_px, hfov_deg=float(camera.hfov_deg),
@@ -177,6 +180,8 @@ def record_rollouts(cfg: DictConfig) -> list[RolloutsReport]:
                                       f"{[e.label for e in drivers]}")
     if cfg.rollouts.unit_episodes < 1:
         raise ConfigError("rollouts.unit_episodes", f"must be >= 1, got {cfg.rollouts.unit_episodes}")
+    if cfg.rollouts.id_offset < 0:
+        raise ConfigError("rollouts.id_offset", f"must be >= 0, got {cfg.rollouts.id_offset}")
     driver = drivers[0]
     camera = CameraSpec.from_config(cfg.camera)
     if driver.checkpoint is not None:
@@ -255,8 +260,8 @@ def _write_unit(partial: Path, k: int, unit: Sequence[EpisodeSpec], done: dict[i
     try:
         for episode in unit:
             record = done[episode.index]
-            meta = rollout_meta(episode, record, camera, cfg.episodes.split)
-            key = sample_key(episode.scene, SOURCE, episode.ped_id)
+            meta = rollout_meta(episode, record, camera, cfg.episodes.split, int(cfg.rollouts.id_offset))
+            key = sample_key(episode.scene, SOURCE, meta.ped_id)
             payloads = encode_sample(meta, record.depth_mm, int(cfg.rollouts.png_compression))
             shard.write_sample(key, payloads)
             samples.append({"key": key, "source": SOURCE, "split": cfg.episodes.split, "frames": meta.n_frames,

@@ -90,13 +90,17 @@ def test_bad_settings_name_their_key(datasets_root: Path, tmp_path: Path) -> Non
     assert not any(tmp_path.iterdir())  # nothing written
 
 
-def test_the_trainer_fine_tunes_on_rollouts(recorded: Path, tmp_path: Path) -> None:
+def test_the_trainer_fine_tunes_on_an_expert_and_a_labelled_rollout_together(recorded: Path, datasets_root: Path,
+                                                                             tmp_path: Path) -> None:
+    """A DAgger stage: ORCA's episodes plus cv's labelled by ORCA (ids offset, as a stage's keys must be unique)."""
     from tests.train.conftest import TINY_TRAIN, compose_train
     from train.trainer import train
 
+    (labelled,) = record_rollouts(compose_rollouts(datasets_root, recorded.parent, "policies=[cv,orca]",
+                                                   "rollouts.label_policy=orca", "rollouts.id_offset=10000"))
     cfg = compose_train([*TINY_TRAIN, f"data.root={recorded.parent}", "stages.pretrain.enabled=false",
-                         f"stages.finetune.datasets=[{recorded.name}]", "stages.finetune.source=synthetic",
-                         f"out_dir={tmp_path / 'run'}", "data.val_fraction=0.34"])
+                         f"stages.finetune.datasets=[{recorded.name},{labelled.out_dir.name}]",
+                         "stages.finetune.source=synthetic", f"out_dir={tmp_path / 'run'}", "data.val_fraction=0.34"])
     report = train(copy.deepcopy(cfg))
     assert report.stages["finetune"]["status"] == "done" and report.policy_path.is_file()
 
@@ -104,13 +108,13 @@ def test_the_trainer_fine_tunes_on_rollouts(recorded: Path, tmp_path: Path) -> N
 def test_a_label_policy_labels_the_drivers_states(datasets_root: Path, evaluate_cfg, tmp_path: Path) -> None:
     """Constant velocity drives, ORCA labels: the positions are cv's, the targets ORCA's answers there."""
     (report,) = record_rollouts(compose_rollouts(datasets_root, tmp_path, "policies=[cv,orca]",
-                                                 "rollouts.label_policy=orca"))
+                                                 "rollouts.label_policy=orca", "rollouts.id_offset=10000"))
     assert report.out_dir.name == "hotel-real-cv-orca-train"
     assert check_dataset(report.out_dir).ok
     cfg = evaluate_cfg("policies=[cv]", "datasets.names=[hotel-real]", "episodes.split=train",
                        f"episodes.max_episodes={EPISODES}", "report.videos=0", "report.plots=false")
     result = run_evaluation(cfg, tmp_path / "report")
-    by_ped = {t.meta.ped_id: t.meta for t in iter_trajectories(report.out_dir)}
+    by_ped = {t.meta.ped_id - 10000: t.meta for t in iter_trajectories(report.out_dir)}
     differs = 0
     for episode, record in zip(result.episodes, result.records):
         meta = by_ped[episode.ped_id]
@@ -124,3 +128,5 @@ def test_a_label_policy_labels_the_drivers_states(datasets_root: Path, evaluate_
     assert manifest["config"]["rollouts"]["label_policy"] == "orca"
     with pytest.raises(ConfigError, match="rollouts.label_policy"):
         record_rollouts(compose_rollouts(datasets_root, tmp_path, "rollouts.label_policy=sfm"))
+    with pytest.raises(ConfigError, match="rollouts.id_offset"):
+        record_rollouts(compose_rollouts(datasets_root, tmp_path, "rollouts.id_offset=-1"))
