@@ -13,3 +13,7 @@ episodes:
 hydra:
   run:
     dir: outputs/rollouts/${now:%Y-%m-%d_%H-%M-%S}
+  help:
+    header: |
+      socnav-rollouts (python -m evaluate.rollouts): a policy's closed-loop episodes (default ORCA, train split) recorded as training datasets.
+        socnav-rollouts workers=2        outputs/datasets/<dataset>-orca-train per dataset (rollouts.* keys; evaluate.yaml's otherwise)
