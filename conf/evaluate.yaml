@@ -62,6 +62,10 @@ rollouts:               # python -m evaluate.rollouts only (conf/rollouts.yaml):
   id_offset: 0          # sample ped_id = the replaced pedestrian's + this (a trained stage's keys must be unique)
   png_compression: 3    # the factory's writer.png_compression
   overwrite: false
+  driver_noise:         # DART (evaluate/driver_noise.py): AR(1) noise added to the driver's velocity, its clean
+    std_mps: 0.0        #   choice the label (without label_policy); per-component std, m/s; 0 = off
+    correlation_s: 1.0  #   correlation time, s (0 = white)
+    seed: 0             #   with each episode's key, seeds its noise
 
 checkpoint: null        # a checkpoint file, a training run / multirun dir, or a list of them
 data_root: ${oc.env:SOCNAV_DATA_ROOT,null}  # the raw data; null = ../shared/data next to the repo

@@ -94,6 +94,15 @@ class ReportConfig:
 
 
 @dataclass
+class DriverNoiseConfig:
+    """``rollouts.driver_noise`` (:mod:`evaluate.driver_noise`): DART noise on the driving policy's velocity."""
+
+    std_mps: float = MISSING  # stationary std of each component, m/s; 0 = no noise
+    correlation_s: float = MISSING  # correlation time of the AR(1) noise, s; 0 = white
+    seed: int = MISSING  # with each episode's key, seeds its noise
+
+
+@dataclass
 class RolloutsConfig:
     """``python -m evaluate.rollouts`` only (:mod:`evaluate.rollouts`): where each dataset's recorded episodes go."""
 
@@ -104,6 +113,7 @@ class RolloutsConfig:
     id_offset: int = MISSING  # added to each sample's ped_id (the replaced pedestrian's): keys unique across datasets
     png_compression: int = MISSING  # zlib level 0-9 of the depth PNGs (lossless at any level)
     overwrite: bool = MISSING  # replace an output dataset made with another config
+    driver_noise: DriverNoiseConfig = field(default_factory=DriverNoiseConfig)
 
 
 @dataclass

@@ -32,6 +32,7 @@ import numpy as np
 from omegaconf import DictConfig
 
 from common.geometry import walking_pace_mps
+from evaluate.driver_noise import DriverNoise
 from evaluate.metrics import Measure
 from evaluate.policies.base import Policy
 from evaluate.replay import CrowdReplay
@@ -139,6 +140,7 @@ def run_episode(
     video_every: int = 0,
     keep_depth: bool = False,
     label_policy: Policy | None = None,
+    driver_noise: DriverNoise | None = None,
 ) -> EpisodeRecord:
     """Run one policy on one episode (see the module docstring).
 
@@ -155,6 +157,9 @@ def run_episode(
             :mod:`evaluate.rollouts`), whatever the policy needs.
         label_policy: a second policy (reset here) asked at every step what it would do in the agent's state,
             capped as the agent's; its answers are ``EpisodeRecord.label_velocities_mps`` (DAgger-style labels).
+        driver_noise: noise added to the policy's velocity before the agent moves (the sum capped at
+            ``rules.max_speed_mps``; :mod:`evaluate.driver_noise`); without a ``label_policy`` the policy's
+            clean velocity at each step is the label (DART).
 
     Returns:
         The record, with every measure's result merged into ``metrics``.
@@ -169,6 +174,7 @@ def run_episode(
         measure.reset(spec)
     agent = _Agent(spec.gt_positions_m[0].copy(), spec.gt_velocities_mps[0].copy(), float(spec.gt_headings_rad[0]))
     trace = _Trace(gait_offset_rad(spec.key), world.camera.max_range_m if world is not None else 0.0)
+    noise = driver_noise.process(spec.key, spec.dt_s) if driver_noise is not None else None
     step = 0
     while True:
         crowd = replay.at(spec.first_frame + step, exclude=spec.key)
@@ -178,12 +184,20 @@ def run_episode(
         for measure in measures.values():
             measure.update(state)
         trace.add(step, agent, depth if recording else None, depth if keep_depth else None)
+        command = None
         if label_policy is not None:
             trace.labels.append(_act(label_policy, spec, step, agent, crowd, depth, rules))
+        elif noise is not None:  # DART: the driver's own clean choice is the label, the last step's too
+            command = _act(policy, spec, step, agent, crowd, depth, rules)
+            trace.labels.append(command)
         reason = rules.end_reason(spec, step, agent.position_m, trace.positions[-2] if step else None)
         if reason is not None:
             break
-        agent.advance(_act(policy, spec, step, agent, crowd, depth, rules), spec.dt_s, rules)
+        if command is None:
+            command = _act(policy, spec, step, agent, crowd, depth, rules)
+        if noise is not None:
+            command = cap_speed(command + noise.sample(), rules.max_speed_mps)
+        agent.advance(command, spec.dt_s, rules)
         step += 1
     metrics: dict[str, float] = {}
     for measure in measures.values():

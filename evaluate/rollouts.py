@@ -17,10 +17,13 @@ With ``rollouts.label_policy`` (a second policy of ``policies``, e.g. ``policies
 rollouts.label_policy=orca checkpoint=...``) the other policy drives and the label policy is asked at every
 step what it would do in the agent's state; its answers are the samples' ``target_vx_mps`` /
 ``target_vy_mps``, which the trainer then imitates instead of the driver's own steps: DAgger's aggregation
-(Ross et al. 2011), the expert labelling the states the learner reaches.
+(Ross et al. 2011), the expert labelling the states the learner reaches. With ``rollouts.driver_noise.std_mps``
+> 0 the driver's velocity is perturbed at every step (:mod:`evaluate.driver_noise`) and, without a label
+policy, its clean choice is the label: DART (Laskey et al. 2017), the expert showing how it recovers from
+being pushed off its path (``policies=[orca] rollouts.driver_noise.std_mps=0.25``: ``<dataset>-orca-noise0.25-train``).
 
 Each dataset goes into ``<rollouts.out_root>/<dataset>-<name>`` (``out_root`` null = ``datasets.root``;
-``name`` = ``rollouts.name``, else ``<policy>[-<label policy>]-<split>``, e.g. ``hotel-real-orca-train``), one scene per dataset as the factory writes them: shards ``<scene>-synthetic-<split>-*.tar``
+``name`` = ``rollouts.name``, else ``<policy>[-<label policy>][-noise<std>]-<split>``, e.g. ``hotel-real-orca-train``), one scene per dataset as the factory writes them: shards ``<scene>-synthetic-<split>-*.tar``
 and a ``manifest.json`` whose ``config`` is the source dataset's (so its split, camera and scene
 still describe it) plus ``config.rollouts`` (policy, its settings and checkpoint's sha256, the label
 policy, the episode rules, the source manifest's sha256). The output directory follows the factory's life cycle (:mod:`factory.dataset.outdir`): blocks of
@@ -36,6 +39,7 @@ import contextlib
 import hashlib
 import json
 import logging
+import math
 import shutil
 import time
 from collections.abc import Sequence
@@ -52,6 +56,7 @@ from common.paths import resolve_data_root
 from common.storage import base_name, is_remote, join, read_bytes
 from evaluate.config import validate_evaluate_config
 from evaluate.datasets import open_datasets
+from evaluate.driver_noise import DriverNoise
 from evaluate.episodes import episode_rules
 from evaluate.evaluation import policy_entries, prepare_scenes
 from evaluate.policies.deepsocnav import check_camera
@@ -132,7 +137,7 @@ def _file_sha256(path: str) -> str:
 
 def rollouts_dir(cfg: DictConfig, dataset_location: str, policy: str) -> Path:
     """Where one source dataset's rollouts go: ``<out_root>/<dataset>-<name>``, ``name`` being
-    ``rollouts.name`` or ``<policy>[-<label policy>]-<split>``.
+    ``rollouts.name`` or ``<policy>[-<label policy>][-noise<std>]-<split>``.
 
     Raises:
         ConfigError: a remote ``out_root`` (rollouts are written locally; copy them up afterwards).
@@ -140,8 +145,9 @@ def rollouts_dir(cfg: DictConfig, dataset_location: str, policy: str) -> Path:
     root = cfg.rollouts.out_root or cfg.datasets.root
     if is_remote(root):
         raise ConfigError("rollouts.out_root", f"{root} is remote; rollouts are written to a local directory")
-    label = cfg.rollouts.label_policy
-    name = cfg.rollouts.name or "-".join([policy, *([label] if label else []), cfg.episodes.split])
+    label, noise = cfg.rollouts.label_policy, float(cfg.rollouts.driver_noise.std_mps)
+    parts = [policy, *([label] if label else []), *([f"noise{noise:g}"] if noise > 0 else []), cfg.episodes.split]
+    name = cfg.rollouts.name or "-".join(parts)
     return Path(root).expanduser().resolve() / f"{base_name(dataset_location)}-{name}"
 
 
@@ -158,7 +164,24 @@ def _config_record(cfg: DictConfig, manifest: dict[str, Any], manifest_sha256: s
         "planner": OmegaConf.to_container(cfg.planner, resolve=True),
         "source_manifest_sha256": manifest_sha256,
     }
+    if cfg.rollouts.driver_noise.std_mps > 0:  # only then: datasets made before the setting keep their config
+        made["driver_noise"] = OmegaConf.to_container(cfg.rollouts.driver_noise, resolve=True)
     return {**manifest["config"], "rollouts": made}
+
+
+def driver_noise(cfg: DictConfig) -> DriverNoise | None:
+    """``rollouts.driver_noise`` as settings, None when ``std_mps`` is 0.
+
+    Raises:
+        ConfigError: a negative or non-finite std or correlation time.
+    """
+    node = cfg.rollouts.driver_noise
+    for key, value in (("std_mps", node.std_mps), ("correlation_s", node.correlation_s)):
+        if not (value >= 0 and math.isfinite(value)):
+            raise ConfigError(f"rollouts.driver_noise.{key}", f"must be a finite number >= 0, got {value}")
+    if node.std_mps == 0:
+        return None
+    return DriverNoise(float(node.std_mps), float(node.correlation_s), int(node.seed))
 
 
 def record_rollouts(cfg: DictConfig) -> list[RolloutsReport]:
@@ -166,7 +189,7 @@ def record_rollouts(cfg: DictConfig) -> list[RolloutsReport]:
 
     Raises:
         ConfigError: not exactly one driving policy, a label policy not among ``policies``, a bad
-            ``rollouts`` setting, a checkpoint made for another camera.
+            ``rollouts`` setting (``driver_noise`` included), a checkpoint made for another camera.
         FactoryError: bad datasets (as the evaluator's), an output directory holding something else.
     """
     validate_evaluate_config(cfg)
@@ -182,6 +205,7 @@ def record_rollouts(cfg: DictConfig) -> list[RolloutsReport]:
         raise ConfigError("rollouts.unit_episodes", f"must be >= 1, got {cfg.rollouts.unit_episodes}")
     if cfg.rollouts.id_offset < 0:
         raise ConfigError("rollouts.id_offset", f"must be >= 0, got {cfg.rollouts.id_offset}")
+    noise = driver_noise(cfg)
     driver = drivers[0]
     camera = CameraSpec.from_config(cfg.camera)
     if driver.checkpoint is not None:
@@ -195,7 +219,7 @@ def record_rollouts(cfg: DictConfig) -> list[RolloutsReport]:
         scenes=scenes, episodes=tuple(episodes), policies={e.label: e for e in entries}, rules=episode_rules(cfg),
         camera=camera, humans=OmegaConf.to_object(cfg.humans), planner=OmegaConf.to_object(cfg.planner),
         social_radii_m=tuple(cfg.metrics.social_radii_m), social_costs=tuple(cfg.metrics.social_costs),
-        keep_depth=True, label_policy=label,
+        keep_depth=True, label_policy=label, driver_noise=noise,
     )
     reports = []
     for dataset in datasets:

@@ -19,6 +19,7 @@ import numpy as np
 
 from common.errors import FactoryError
 from common.processes import spawning_workers, stop_workers
+from evaluate.driver_noise import DriverNoise
 from evaluate.episodes import run_episode
 from evaluate.metrics import ObstacleContact, standard_measures
 from evaluate.policies import PlannerConfig, Policy, PolicyContext
@@ -74,6 +75,7 @@ class EvalSpec:
         keep_depth: render and keep every step's depth view in the records (:mod:`evaluate.rollouts`).
         label_policy: label (in ``policies``) of a policy asked at every step of every task what it would do
             (:func:`evaluate.episodes.run_episode`), or None.
+        driver_noise: noise added to every task's policy velocity (:mod:`evaluate.driver_noise`), or None.
     """
 
     scenes: dict[str, SceneSpec]
@@ -89,6 +91,7 @@ class EvalSpec:
     video_every: int = 2
     keep_depth: bool = False
     label_policy: str | None = None
+    driver_noise: DriverNoise | None = None
 
 
 @dataclass(frozen=True)
@@ -164,7 +167,7 @@ class EvalWorker:
         )
         labeller = runtime.policy(self.spec.label_policy) if self.spec.label_policy else None
         return run_episode(episode, policy, runtime.replay, self.spec.rules, measures, world, video,
-                           self.spec.keep_depth, labeller)
+                           self.spec.keep_depth, labeller, self.spec.driver_noise)
 
     def close(self) -> None:
         if self._runtime is not None:

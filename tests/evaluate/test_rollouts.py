@@ -1,6 +1,6 @@
 """``python -m evaluate.rollouts``: ORCA's closed-loop episodes on the tiny datasets, recorded as a dataset the
 factory's checks pass, that holds exactly the evaluator's ORCA runs, whatever the worker count, and that the
-trainer fine-tunes on."""
+trainer fine-tunes on; labelled by another policy (DAgger) or by the noisy driver's clean choice (DART)."""
 
 from __future__ import annotations
 
@@ -14,6 +14,8 @@ import pytest
 from common.errors import ConfigError, FactoryError
 from common.paths import compose_config
 from evaluate.config import register_configs
+from evaluate.driver_noise import DriverNoise
+from evaluate.episodes import cap_speed
 from evaluate.evaluation import run_evaluation
 from evaluate.rollouts import record_rollouts
 from factory.check.dataset import check_dataset
@@ -130,3 +132,36 @@ def test_a_label_policy_labels_the_drivers_states(datasets_root: Path, evaluate_
         record_rollouts(compose_rollouts(datasets_root, tmp_path, "rollouts.label_policy=sfm"))
     with pytest.raises(ConfigError, match="rollouts.id_offset"):
         record_rollouts(compose_rollouts(datasets_root, tmp_path, "rollouts.id_offset=-1"))
+
+
+def test_driver_noise_pushes_the_driver_and_its_clean_choice_is_the_label(datasets_root: Path, evaluate_cfg,
+                                                                           recorded: Path, tmp_path: Path) -> None:
+    """DART: ORCA drives with noise; every executed step is its labelled choice plus the episode's noise, capped."""
+    noisy = ("rollouts.driver_noise.std_mps=0.3", "rollouts.driver_noise.correlation_s=1.0")
+    (report,) = record_rollouts(compose_rollouts(datasets_root, tmp_path / "one", *noisy))
+    assert report.out_dir.name == "hotel-real-orca-noise0.3-train"
+    assert check_dataset(report.out_dir).ok
+    (two,) = record_rollouts(compose_rollouts(datasets_root, tmp_path / "two", *noisy, "workers=2"))
+    for path in sorted(report.out_dir.iterdir()):
+        assert path.read_bytes() == (two.out_dir / path.name).read_bytes(), path.name
+    cfg = evaluate_cfg("policies=[orca]", "datasets.names=[hotel-real]", "episodes.split=train",
+                       f"episodes.max_episodes={EPISODES}", "report.videos=0", "report.plots=false")
+    episodes = {e.ped_id: e for e in run_evaluation(cfg, tmp_path / "report").episodes}
+    clean = {t.meta.ped_id: t.meta for t in iter_trajectories(recorded)}
+    for traj in iter_trajectories(report.out_dir):
+        meta = traj.meta
+        positions = np.stack([meta.x_m, meta.y_m], axis=1)
+        orca = np.stack([clean[meta.ped_id].x_m, clean[meta.ped_id].y_m], axis=1)
+        assert len(orca) != len(positions) or not np.allclose(positions, orca)  # pushed off ORCA's own path
+        noise = DriverNoise(0.3, 1.0, 0).process(episodes[meta.ped_id].key, 0.1)
+        executed = np.stack([cap_speed(label + noise.sample(), 2.0) for label in meta.labels_mps[:-1]])
+        np.testing.assert_allclose(np.diff(positions, axis=0) / 0.1, executed, atol=1e-9)
+    manifest = json.loads((report.out_dir / "manifest.json").read_text())
+    assert manifest["config"]["rollouts"]["driver_noise"] == {"std_mps": 0.3, "correlation_s": 1.0, "seed": 0}
+    assert "driver_noise" not in json.loads((recorded / "manifest.json").read_text())["config"]["rollouts"]
+    with pytest.raises(ConfigError, match="rollouts.driver_noise.std_mps"):
+        record_rollouts(compose_rollouts(datasets_root, tmp_path / "bad", "rollouts.driver_noise.std_mps=-0.1"))
+    with pytest.raises(ConfigError, match="rollouts.driver_noise.correlation_s"):
+        record_rollouts(compose_rollouts(datasets_root, tmp_path / "bad", *noisy[:1],
+                                         "rollouts.driver_noise.correlation_s=nan"))
+    assert not (tmp_path / "bad").exists()
