@@ -8,17 +8,18 @@ policies and for the episodes recorded as videos, and closed when the worker mov
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from common.errors import FactoryError
-from common.processes import spawning_workers, stop_workers
+from common.processes import run_in_pool
 from evaluate.driver_noise import DriverNoise
 from evaluate.episodes import run_episode
 from evaluate.metrics import ObstacleContact, standard_measures
@@ -215,22 +216,13 @@ def run_tasks(spec: EvalSpec, tasks: Sequence[Task], workers: int) -> Iterator[E
             worker.close()
         return
     context = multiprocessing.get_context("spawn")  # never fork a process that may hold a client
+    # Ctrl-C: the workers ignore it, this process stops them; closing: so does a task's failure, before the
+    # pool's exit would wait for the rest
     with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=context, initializer=_init_worker,
-                             initargs=(spec,)) as pool:
-        with spawning_workers():  # Ctrl-C: the workers ignore it, this process stops them
-            pending: dict[Future, Task] = {pool.submit(_run_in_worker, t): t for t in tasks}
-        try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    task = pending.pop(future)
-                    yield _guarded(spec, task, future.result)
-        except (KeyboardInterrupt, GeneratorExit):
-            stop_workers(pool)
-            raise
-        finally:
-            for future in pending:
-                future.cancel()
+                             initargs=(spec,)) as pool, \
+            contextlib.closing(run_in_pool(pool, lambda t: pool.submit(_run_in_worker, t), tasks)) as finished:
+        for task, future, _ in finished:
+            yield _guarded(spec, task, future.result)
 
 
 def _guarded(spec: EvalSpec, task: Task, call: Callable[[], EpisodeRecord]) -> EpisodeRecord:

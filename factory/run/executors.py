@@ -10,6 +10,7 @@ they never print a traceback of their own (:mod:`common.processes`).
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import logging
 import multiprocessing
@@ -18,14 +19,14 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any, Final
 
 from common.errors import FactoryError
-from common.processes import spawning_workers, stop_workers
+from common.processes import run_in_pool
 from factory.run.render_unit import WorldSpec, init_worker, run_unit_in_worker, run_units_inline
 from factory.run.units import WorkUnit, longest_first
 
@@ -59,22 +60,13 @@ def run_local(
         max_workers=min(workers, len(units)), mp_context=context, initializer=_init_pool_worker,
         initargs=(spec, os.getpid()),
     ) as pool:
-        with spawning_workers():
-            pending: dict[Future, WorkUnit] = {
-                pool.submit(run_unit_in_worker, u, partial_dir): u for u in longest_first(units)
-            }
-        try:
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in sorted(done, key=lambda f: pending[f].index):
-                    unit = pending.pop(future)
-                    yield unit, _result(future, unit, pending)
-        except (KeyboardInterrupt, GeneratorExit):  # interrupted, or the caller stopped reading
-            stop_workers(pool)
-            raise
-        finally:
-            for future in pending:
-                future.cancel()
+        def submit(unit: WorkUnit) -> Future:
+            return pool.submit(run_unit_in_worker, unit, partial_dir)
+
+        # closing: a unit's failure stops the workers before the pool's exit would wait for the rest
+        with contextlib.closing(run_in_pool(pool, submit, longest_first(units), order=lambda u: u.index)) as finished:
+            for unit, future, in_flight in finished:
+                yield unit, _result(future, unit, in_flight)
 
 
 def _init_pool_worker(spec: WorldSpec, parent_pid: int) -> None:
@@ -109,11 +101,11 @@ def _watch_parent(parent_pid: int) -> None:
     os._exit(1)
 
 
-def _result(future: Future, unit: WorkUnit, pending: dict[Future, WorkUnit]) -> dict[str, Any]:
+def _result(future: Future, unit: WorkUnit, in_flight: Iterable[WorkUnit]) -> dict[str, Any]:
     try:
         return future.result()
     except BrokenProcessPool as exc:
-        in_flight = ", ".join(str(u.index) for u in sorted([unit, *pending.values()], key=lambda u: u.index)[:8])
+        in_flight = ", ".join(str(u.index) for u in sorted([unit, *in_flight], key=lambda u: u.index)[:8])
         raise UnitFailed(f"a worker process died while rendering (units in flight include {in_flight}): {exc}") from exc
     except FactoryError as exc:
         raise UnitFailed(f"{unit.describe()} failed: {exc}") from exc
